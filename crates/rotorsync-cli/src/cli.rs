@@ -1,0 +1,80 @@
+//! Command-line definition (clap derive), kept apart from the work.
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+/// Consensus formation flight of 6-DoF quadrotor swarms: simulate, check,
+/// reproduce the paper, tune gains.
+#[derive(Debug, Parser)]
+#[command(name = "rotorsync", version, about, long_about = None)]
+pub struct Cli {
+    /// The command.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Commands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run a scenario and write DIR/trace.csv and DIR/summary.json.
+    Run {
+        /// Scenario file (TOML).
+        scenario: PathBuf,
+        /// Output folder.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Do not record a trace (metrics and summary only).
+        #[arg(long)]
+        no_trace: bool,
+    },
+    /// Validate a scenario and print what would run, the graph analysis and
+    /// the linear prediction of the consensus modes.
+    Check {
+        /// Scenario file (TOML).
+        scenario: PathBuf,
+    },
+    /// Rerun every experiment of the paper's Section 4 and write plots and a report.
+    Reproduce {
+        /// Output folder.
+        #[arg(long, default_value = "results")]
+        out: PathBuf,
+        /// Run only the experiment with this name (see `--list`).
+        #[arg(long)]
+        only: Option<String>,
+        /// List the experiments and exit.
+        #[arg(long)]
+        list: bool,
+        /// Skip the tuning comparison (GA and CMA-ES runs).
+        #[arg(long)]
+        no_tune: bool,
+    },
+    /// Tune parameters of a scenario with an optimizer (GA, CMA-ES, DE).
+    Tune {
+        /// Tuning file (TOML).
+        file: PathBuf,
+        /// Random seed.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Optimizer: ga, cmaes or de (overrides the file).
+        #[arg(long)]
+        optimizer: Option<String>,
+        /// Population size (overrides the file).
+        #[arg(long)]
+        population: Option<usize>,
+        /// Number of generations (overrides the file).
+        #[arg(long)]
+        generations: Option<usize>,
+        /// Worker threads (default: all cores). Results do not depend on it.
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Output folder.
+        #[arg(long, default_value = "tuned")]
+        out: PathBuf,
+        /// Resume from the checkpoint in this folder.
+        #[arg(long)]
+        resume: Option<PathBuf>,
+        /// No progress output.
+        #[arg(long)]
+        quiet: bool,
+    },
+}

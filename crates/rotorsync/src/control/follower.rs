@@ -1,0 +1,226 @@
+//! The followers' controller, Figure 6: consensus laws for x and y
+//! (Eq. 26, with the local damping of Eq. 25), altitude (Eq. 29, applied to
+//! h = −z) and yaw (Eq. 32), and local IADRCs on φ and θ only.
+
+use super::{ChannelSample, CommandLimits, Iadrc, IadrcParams, tilt_from_acceleration};
+use crate::formation::FormationLaw;
+use crate::graph::Digraph;
+use crate::model::Wrench;
+use serde::{Deserialize, Serialize};
+
+/// The eight consensus gains of Table 7 (and options of the laws).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(non_snake_case)]
+pub struct ConsensusGains {
+    /// Local velocity damping k_x of Eq. (25) [1/s].
+    pub k_x: f64,
+    /// Consensus gain 𝒦_x of Eq. (26) [1/s²].
+    pub K_x: f64,
+    /// Local velocity damping k_y [1/s].
+    pub k_y: f64,
+    /// Consensus gain 𝒦_y [1/s²].
+    pub K_y: f64,
+    /// Altitude position gain 𝒦_z1 of Eq. (29) [N/m].
+    pub K_z1: f64,
+    /// Altitude velocity gain 𝒦_z2 of Eq. (29) [N·s/m] (printed twice as "𝒦_z1" in Table 7).
+    pub K_z2: f64,
+    /// Yaw angle gain 𝒦_ψ1 of Eq. (32) [N·m/rad].
+    pub K_psi1: f64,
+    /// Yaw rate gain 𝒦_ψ2 of Eq. (32) [N·m·s/rad].
+    pub K_psi2: f64,
+    /// Add m·g/(cφ cθ) to the follower's thrust (off in the paper).
+    #[serde(default)]
+    pub gravity_feedforward: bool,
+}
+
+impl Default for ConsensusGains {
+    fn default() -> Self {
+        Self::paper()
+    }
+}
+
+impl ConsensusGains {
+    /// Table 7.
+    pub fn paper() -> Self {
+        ConsensusGains {
+            k_x: 4.0259,
+            K_x: 0.9798,
+            k_y: 3.9732,
+            K_y: 1.0631,
+            K_z1: 14169.9808,
+            K_z2: 427.2904,
+            K_psi1: 13.8067,
+            K_psi2: 0.5709,
+            gravity_feedforward: false,
+        }
+    }
+
+    /// The eight gains in Table 7's order.
+    pub fn as_array(&self) -> [f64; 8] {
+        [
+            self.k_x,
+            self.K_x,
+            self.k_y,
+            self.K_y,
+            self.K_z1,
+            self.K_z2,
+            self.K_psi1,
+            self.K_psi2,
+        ]
+    }
+
+    /// Names of the gains in Table 7's order.
+    pub const NAMES: [&'static str; 8] = [
+        "k_x", "K_x", "k_y", "K_y", "K_z1", "K_z2", "K_psi1", "K_psi2",
+    ];
+}
+
+/// Configuration of a follower (`kind = "follower"`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FollowerConfig {
+    /// Gains of this follower (the scenario's `[consensus]` where absent).
+    pub gains: ConsensusGains,
+    /// Local roll IADRC (the leader's, Tables 3–5).
+    pub roll: IadrcParams,
+    /// Local pitch IADRC.
+    pub pitch: IadrcParams,
+    /// Optional command limits.
+    #[serde(default)]
+    pub limits: CommandLimits,
+}
+
+impl Default for FollowerConfig {
+    fn default() -> Self {
+        FollowerConfig {
+            gains: ConsensusGains::paper(),
+            roll: IadrcParams::paper_roll(),
+            pitch: IadrcParams::paper_pitch(),
+            limits: CommandLimits::default(),
+        }
+    }
+}
+
+/// Runtime state of one follower.
+#[derive(Clone, Debug)]
+pub struct Follower {
+    gains: ConsensusGains,
+    roll: Iadrc,
+    pitch: Iadrc,
+    limits: CommandLimits,
+    max_tilt: f64,
+    m: f64,
+    g: f64,
+    last_target: [f64; 4],
+}
+
+/// Consensus sums of agent `i` for the four channels: the position term
+/// Σⱼ ℓᵢⱼ[(qᵢ − ρᵢ) − (qⱼ − ρⱼ)] (intended law) or Σⱼ ℓᵢⱼ(qᵢ − qⱼ − ρᵢ)
+/// (printed law, summed over all j including i with ℓᵢᵢ = d_in(i)), and
+/// the rate term Σⱼ ℓᵢⱼ(q̇ᵢ − q̇ⱼ). Both are −(L·)ᵢ forms: negative feedback.
+#[inline]
+pub fn consensus_sums(
+    graph: &Digraph,
+    i: usize,
+    team: &[ChannelSample],
+    law: FormationLaw,
+) -> ([f64; 4], [f64; 4]) {
+    let me = &team[i];
+    let mut pos = [0.0; 4];
+    let mut rate = [0.0; 4];
+    let mut degree = 0.0;
+    for (j, a) in graph.neighbors_in(i) {
+        let other = &team[j];
+        degree += a;
+        for c in 0..4 {
+            // ℓᵢⱼ = −a_ij for j ≠ i.
+            let diff = match law {
+                FormationLaw::Intended => (me.q[c] - me.rho[c]) - (other.q[c] - other.rho[c]),
+                FormationLaw::Printed => me.q[c] - other.q[c] - me.rho[c],
+            };
+            pos[c] -= a * diff;
+            rate[c] -= a * (me.qd[c] - other.qd[c]);
+        }
+    }
+    if law == FormationLaw::Printed {
+        // The j = i term: ℓᵢᵢ (qᵢ − qᵢ − ρᵢ) = −d_in(i) ρᵢ.
+        for c in 0..4 {
+            pos[c] -= degree * me.rho[c];
+        }
+    }
+    (pos, rate)
+}
+
+impl Follower {
+    /// Builds the follower for control period `dt`, mass `m`, gravity `g`.
+    pub fn new(cfg: &FollowerConfig, dt: f64, m: f64, g: f64) -> Result<Self, String> {
+        let e = |e: super::iadrc::ControlError| e.to_string();
+        Ok(Follower {
+            gains: cfg.gains,
+            roll: Iadrc::new(&cfg.roll, dt).map_err(e)?,
+            pitch: Iadrc::new(&cfg.pitch, dt).map_err(e)?,
+            limits: cfg.limits.clone(),
+            max_tilt: cfg
+                .limits
+                .max_tilt_deg
+                .map_or(f64::INFINITY, f64::to_radians),
+            m,
+            g,
+            last_target: [f64::NAN; 4],
+        })
+    }
+
+    /// Resets the local IADRCs to the initial attitude.
+    pub fn reset(&mut self, att: [f64; 3], att_rates: [f64; 3]) {
+        self.roll.reset(att[0], att_rates[0], att[0]);
+        self.pitch.reset(att[1], att_rates[1], att[1]);
+    }
+
+    /// The consensus target `[x, y, h, ψ]` this follower aims at (leader
+    /// position plus relative offset), for traces; NaN without a leader.
+    pub fn target(&self) -> [f64; 4] {
+        self.last_target
+    }
+
+    /// Sets the target shown in traces.
+    pub fn set_target(&mut self, target: [f64; 4]) {
+        self.last_target = target;
+    }
+
+    /// One control period: consensus sums from the team snapshot, then the
+    /// laws of Eqs. (26), (29), (32) and the local attitude IADRCs.
+    #[inline]
+    pub fn update(
+        &mut self,
+        graph: &Digraph,
+        i: usize,
+        team: &[ChannelSample],
+        law: FormationLaw,
+        att: [f64; 3],
+    ) -> Wrench {
+        let k = &self.gains;
+        let (pos, rate) = consensus_sums(graph, i, team, law);
+        let me = &team[i];
+        // Eq. (26): U = −k q̇ + 𝒦 Σ ℓᵢⱼ(...)
+        let ux = -k.k_x * me.qd[0] + k.K_x * pos[0];
+        let uy = -k.k_y * me.qd[1] + k.K_y * pos[1];
+        // Eq. (29) on h: f_t = Σ ℓᵢⱼ(𝒦_z1 Δh + 𝒦_z2 Δḣ).
+        let mut ft = k.K_z1 * pos[2] + k.K_z2 * rate[2];
+        if k.gravity_feedforward {
+            ft += self.m * self.g / (att[0].cos() * att[1].cos());
+        }
+        // Eq. (32): τ_z = Σ ℓᵢⱼ(𝒦_ψ1 Δψ + 𝒦_ψ2 Δr).
+        let tz = k.K_psi1 * pos[3] + k.K_psi2 * rate[3];
+        let (phi_d, theta_d) = tilt_from_acceleration(ux, uy, att[2], self.g, self.max_tilt);
+        let l = &self.limits;
+        let tx = l.clamp_torque(0, self.roll.update(phi_d, att[0]));
+        self.roll.set_applied(tx);
+        let ty = l.clamp_torque(1, self.pitch.update(theta_d, att[1]));
+        self.pitch.set_applied(ty);
+        Wrench {
+            ft: l.clamp_thrust(ft),
+            tau: [tx, ty, l.clamp_torque(2, tz)],
+        }
+    }
+}

@@ -1,0 +1,210 @@
+//! The leader's cascade, Figure 4: outer NLPIDs on x and y (Eq. 17,
+//! Table 6) produce virtual accelerations, turned into φ_d, θ_d by the
+//! inverse of Eq. (2); inner IADRCs (Eqs. 18–22, Tables 3–5) fly altitude
+//! h = −z (thrust), φ, θ (torques) and ψ (torque).
+
+use super::{CommandLimits, Iadrc, IadrcParams, Nlpid, NlpidParams, tilt_from_acceleration};
+use crate::model::Wrench;
+use crate::signal::Formula;
+use serde::{Deserialize, Serialize};
+
+/// Reference signals of the leader, formulas of t. The vertical reference
+/// is given either as `altitude` (h, up-positive, the paper's usage) or as
+/// `z` (Eq. 1's down axis, z = −h); absent references are 0.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct References {
+    /// x_ref(t) [m].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub x: Option<Formula>,
+    /// y_ref(t) [m].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub y: Option<Formula>,
+    /// ψ_ref(t) [rad].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub psi: Option<Formula>,
+    /// z_ref(t) [m], down-positive.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub z: Option<Formula>,
+    /// h_ref(t) = −z_ref(t) [m].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub altitude: Option<Formula>,
+}
+
+/// The reference formulas compiled for the loop: value and time derivative.
+#[derive(Clone, Debug)]
+pub struct ReferenceSet {
+    /// x_ref, y_ref, h_ref, ψ_ref.
+    pub value: [Formula; 4],
+    /// Their symbolic time derivatives.
+    pub rate: [Formula; 4],
+}
+
+impl ReferenceSet {
+    /// Compiles references; fails when both `z` and `altitude` are given.
+    pub fn new(r: &References) -> Result<Self, String> {
+        let zero = || Formula::constant(0.0);
+        let h = match (&r.z, &r.altitude) {
+            (Some(_), Some(_)) => return Err("give either `z` or `altitude`, not both".into()),
+            (Some(z), None) => {
+                Formula::parse(&format!("-({})", z.source())).map_err(|e| e.to_string())?
+            }
+            (None, Some(h)) => h.clone(),
+            (None, None) => zero(),
+        };
+        let value = [
+            r.x.clone().unwrap_or_else(zero),
+            r.y.clone().unwrap_or_else(zero),
+            h,
+            r.psi.clone().unwrap_or_else(zero),
+        ];
+        let rate = [
+            value[0].derivative(),
+            value[1].derivative(),
+            value[2].derivative(),
+            value[3].derivative(),
+        ];
+        Ok(ReferenceSet { value, rate })
+    }
+
+    /// `[x, y, h, ψ]` references at time t.
+    #[inline]
+    pub fn at(&self, t: f64) -> [f64; 4] {
+        [
+            self.value[0].eval(t),
+            self.value[1].eval(t),
+            self.value[2].eval(t),
+            self.value[3].eval(t),
+        ]
+    }
+}
+
+/// Configuration of the leader's controller (`kind = "leader"`), the paper's
+/// tables as defaults; any single number can be overridden in the scenario.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LeaderConfig {
+    /// Reference signals.
+    #[serde(default)]
+    pub references: References,
+    /// Outer x loop, NLPID (Table 6).
+    pub x: NlpidParams,
+    /// Outer y loop, NLPID (Table 6).
+    pub y: NlpidParams,
+    /// Altitude IADRC (Tables 3–5, column z).
+    pub altitude: IadrcParams,
+    /// Roll IADRC (column φ).
+    pub roll: IadrcParams,
+    /// Pitch IADRC (column θ).
+    pub pitch: IadrcParams,
+    /// Yaw IADRC (column ψ).
+    pub yaw: IadrcParams,
+    /// Optional command limits.
+    #[serde(default)]
+    pub limits: CommandLimits,
+}
+
+impl Default for LeaderConfig {
+    fn default() -> Self {
+        LeaderConfig {
+            references: References::default(),
+            x: NlpidParams::paper_x(),
+            y: NlpidParams::paper_y(),
+            altitude: IadrcParams::paper_altitude(),
+            roll: IadrcParams::paper_roll(),
+            pitch: IadrcParams::paper_pitch(),
+            yaw: IadrcParams::paper_yaw(),
+            limits: CommandLimits::default(),
+        }
+    }
+}
+
+/// Runtime state of the leader's cascade.
+#[derive(Clone, Debug)]
+pub struct Leader {
+    refs: ReferenceSet,
+    x: Nlpid,
+    y: Nlpid,
+    altitude: Iadrc,
+    roll: Iadrc,
+    pitch: Iadrc,
+    yaw: Iadrc,
+    limits: CommandLimits,
+    max_tilt: f64,
+    g: f64,
+    dt: f64,
+    last_refs: [f64; 4],
+}
+
+impl Leader {
+    /// Builds the cascade for control period `dt` and gravity `g`.
+    pub fn new(cfg: &LeaderConfig, dt: f64, g: f64) -> Result<Self, String> {
+        let e = |e: super::iadrc::ControlError| e.to_string();
+        Ok(Leader {
+            refs: ReferenceSet::new(&cfg.references)?,
+            x: Nlpid::new(cfg.x),
+            y: Nlpid::new(cfg.y),
+            altitude: Iadrc::new(&cfg.altitude, dt).map_err(e)?,
+            roll: Iadrc::new(&cfg.roll, dt).map_err(e)?,
+            pitch: Iadrc::new(&cfg.pitch, dt).map_err(e)?,
+            yaw: Iadrc::new(&cfg.yaw, dt).map_err(e)?,
+            limits: cfg.limits.clone(),
+            max_tilt: cfg
+                .limits
+                .max_tilt_deg
+                .map_or(f64::INFINITY, f64::to_radians),
+            g,
+            dt,
+            last_refs: [0.0; 4],
+        })
+    }
+
+    /// Resets all loop states to the agent's initial state (bumpless start).
+    pub fn reset(
+        &mut self,
+        t0: f64,
+        ch: &super::ChannelSample,
+        att: [f64; 3],
+        att_rates: [f64; 3],
+    ) {
+        let r = self.refs.at(t0);
+        self.x.reset();
+        self.y.reset();
+        self.altitude.reset(ch.q[2], ch.qd[2], r[2]);
+        self.roll.reset(att[0], att_rates[0], att[0]);
+        self.pitch.reset(att[1], att_rates[1], att[1]);
+        self.yaw.reset(ch.q[3], att_rates[2], r[3]);
+        self.last_refs = r;
+    }
+
+    /// The references `[x, y, h, ψ]` used at the last update.
+    pub fn references(&self) -> [f64; 4] {
+        self.last_refs
+    }
+
+    /// One control period at time `t`: own channels `ch` and attitude
+    /// `att = [φ, θ, ψ]`; returns the commanded thrust and torques.
+    #[inline]
+    pub fn update(&mut self, t: f64, ch: &super::ChannelSample, att: [f64; 3]) -> Wrench {
+        let r = self.refs.at(t);
+        self.last_refs = r;
+        let rd0 = self.refs.rate[0].eval(t);
+        let rd1 = self.refs.rate[1].eval(t);
+        let ux = self.x.update(self.dt, r[0] - ch.q[0], rd0 - ch.qd[0]);
+        let uy = self.y.update(self.dt, r[1] - ch.q[1], rd1 - ch.qd[1]);
+        let (phi_d, theta_d) = tilt_from_acceleration(ux, uy, att[2], self.g, self.max_tilt);
+        let l = &self.limits;
+        let ft = l.clamp_thrust(self.altitude.update(r[2], ch.q[2]));
+        self.altitude.set_applied(ft);
+        let tx = l.clamp_torque(0, self.roll.update(phi_d, att[0]));
+        self.roll.set_applied(tx);
+        let ty = l.clamp_torque(1, self.pitch.update(theta_d, att[1]));
+        self.pitch.set_applied(ty);
+        let tz = l.clamp_torque(2, self.yaw.update(r[3], att[2]));
+        self.yaw.set_applied(tz);
+        Wrench {
+            ft,
+            tau: [tx, ty, tz],
+        }
+    }
+}

@@ -1,0 +1,27 @@
+//! # rotorsync
+//!
+//! Simulator and controller-tuning toolkit for swarms of quadrotors flying in
+//! formation by consensus, after *Genetic Optimization-Based Consensus
+//! Control of Multi-Agent 6-DoF UAV System* (Sensors 2020, 20(12), 3576).
+//!
+//! Data flows one way: scenario file ([`scenario`]) → validated
+//! [`scenario::Scenario`] → [`sim::Simulation`] (plant [`model`], controllers
+//! [`control`], graph [`graph`], formations [`formation`], stepped by
+//! [`integrate`]) → trace and [`metrics`]. The tuner ([`tune`]) sits on top
+//! and calls the simulation as a pure function `gains → objective`.
+//!
+//! The library does no IO beyond parsing text it is given.
+
+pub mod control;
+pub mod formation;
+pub mod graph;
+pub mod integrate;
+pub mod metrics;
+pub mod model;
+pub mod scenario;
+pub mod signal;
+pub mod sim;
+pub mod tune;
+
+pub use scenario::{Scenario, ScenarioError};
+pub use sim::{Outcome, Simulation, Trace};

@@ -1,0 +1,354 @@
+//! Metrics of a run, accumulated online at every control instant (no trace
+//! needed, so tuning runs record nothing):
+//!
+//! * per channel (x, y, altitude h, ψ) and per pair of team agents, the
+//!   integrals of the pairwise error e = (κ_a − ρ_a) − (κ_b − ρ_b): IAE
+//!   ∫|e|dt (the paper's "ITAE", Eq. 33), true ITAE ∫t|e|dt and ISE ∫e²dt,
+//!   by the trapezoid rule;
+//! * the OPI of Eq. (33) from the IAE table ([`opi`]);
+//! * consensus time per channel: the earliest t after which every pairwise
+//!   error stays below a tolerance (a fraction of the initial spread, with
+//!   an absolute floor);
+//! * formation error: largest and RMS distance between each follower's
+//!   position relative to the reference agent and the desired one, after a
+//!   settle time;
+//! * the largest thrust, torques and rotor speeds demanded.
+
+pub mod opi;
+
+use serde::Serialize;
+
+/// Channel names in metric order.
+pub const CHANNELS: [&str; 4] = ["x", "y", "altitude", "psi"];
+
+/// Settings of the metrics (`[metrics]`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct MetricsSettings {
+    /// Consensus tolerance as a fraction of the initial spread.
+    pub consensus_fraction: f64,
+    /// Absolute floor of the consensus tolerance.
+    pub consensus_floor: f64,
+    /// Start of the formation-error window [s].
+    pub settle_time: f64,
+    /// OPI weights (Eq. 33).
+    pub opi: opi::OpiWeights,
+}
+
+/// Integrals of one pairwise error signal.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct ErrorIntegrals {
+    /// ∫|e| dt (the paper's "ITAE").
+    pub iae: f64,
+    /// ∫ t|e| dt.
+    pub itae: f64,
+    /// ∫ e² dt.
+    pub ise: f64,
+}
+
+/// Metrics of one pair of agents.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PairMetrics {
+    /// Agent ids `[a, b]`; the error is a − b.
+    pub pair: [String; 2],
+    /// Per channel x, y, altitude, ψ.
+    pub x: ErrorIntegrals,
+    /// y channel.
+    pub y: ErrorIntegrals,
+    /// Altitude channel.
+    pub altitude: ErrorIntegrals,
+    /// ψ channel.
+    pub psi: ErrorIntegrals,
+}
+
+/// Consensus result of one channel.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct ConsensusMetric {
+    /// Largest |e| over pairs at t = 0.
+    pub initial_spread: f64,
+    /// Tolerance used.
+    pub tolerance: f64,
+    /// Earliest time after which all errors stay within tolerance (null if never).
+    pub time: Option<f64>,
+    /// Largest |e| over pairs at the end.
+    pub final_spread: f64,
+}
+
+/// Largest demands on the actuators.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct DemandMetrics {
+    /// Largest thrust commanded [N].
+    pub max_thrust: f64,
+    /// Smallest thrust commanded [N] (negative = physically impossible).
+    pub min_thrust: f64,
+    /// Largest |τ_x|, |τ_y|, |τ_z| commanded [N·m].
+    pub max_torque: [f64; 3],
+    /// Largest rotor speed the inverse mixer asked for [rad/s].
+    pub max_rotor_speed: f64,
+    /// Smallest Ωᵢ² asked for [rad²/s²]; negative means no real rotor speed gives the command.
+    pub min_rotor_speed_sq: f64,
+    /// Fraction of control instants whose command was not realisable (Ωᵢ² < 0 or beyond limits).
+    pub infeasible_fraction: f64,
+}
+
+/// Formation keeping after the settle time.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct FormationMetric {
+    /// Start of the window [s].
+    pub settle_time: f64,
+    /// Largest distance from the desired relative position [m].
+    pub max_error: f64,
+    /// RMS distance [m].
+    pub rms_error: f64,
+}
+
+/// All metrics of a run (written under `metrics` in `summary.json`).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Metrics {
+    /// Pairwise error integrals.
+    pub pairs: Vec<PairMetrics>,
+    /// OPI of Eq. (33) from the IAE values (null without pairs).
+    pub opi: Option<f64>,
+    /// Consensus time per channel.
+    pub consensus: std::collections::BTreeMap<String, ConsensusMetric>,
+    /// Formation error (null without a reference agent and followers).
+    pub formation: Option<FormationMetric>,
+    /// Per-agent actuator demands, by id.
+    pub demands: std::collections::BTreeMap<String, DemandMetrics>,
+}
+
+impl Metrics {
+    /// The IAE table, one row per pair, columns x, y, altitude, ψ (Table 8 layout, transposed).
+    pub fn iae_table(&self) -> Vec<[f64; 4]> {
+        self.pairs
+            .iter()
+            .map(|p| [p.x.iae, p.y.iae, p.altitude.iae, p.psi.iae])
+            .collect()
+    }
+}
+
+/// Online accumulator; all storage allocated at construction.
+#[derive(Clone, Debug)]
+pub struct MetricsAccumulator {
+    settings: MetricsSettings,
+    team: Vec<usize>,
+    pairs: Vec<(usize, usize)>,
+    ints: Vec<[ErrorIntegrals; 4]>,
+    prev: Vec<[f64; 4]>,
+    prev_t: f64,
+    started: bool,
+    tol: [f64; 4],
+    spread0: [f64; 4],
+    last_violation: [f64; 4],
+    final_spread: [f64; 4],
+    reference: Option<usize>,
+    form_sq: f64,
+    form_max: f64,
+    form_n: usize,
+    demand: Vec<DemandMetrics>,
+    infeasible: Vec<usize>,
+    samples: usize,
+}
+
+impl MetricsAccumulator {
+    /// `team` lists the agents whose pairs are measured (leader first);
+    /// `reference` is the agent formation errors are measured against.
+    pub fn new(
+        settings: MetricsSettings,
+        team: Vec<usize>,
+        reference: Option<usize>,
+        n_agents: usize,
+    ) -> Self {
+        let mut pairs = Vec::new();
+        for a in 0..team.len() {
+            for b in a + 1..team.len() {
+                pairs.push((team[a], team[b]));
+            }
+        }
+        let np = pairs.len();
+        MetricsAccumulator {
+            settings,
+            team,
+            pairs,
+            ints: vec![[ErrorIntegrals::default(); 4]; np],
+            prev: vec![[0.0; 4]; np],
+            prev_t: 0.0,
+            started: false,
+            tol: [0.0; 4],
+            spread0: [0.0; 4],
+            last_violation: [f64::NEG_INFINITY; 4],
+            final_spread: [0.0; 4],
+            reference,
+            form_sq: 0.0,
+            form_max: 0.0,
+            form_n: 0,
+            demand: vec![
+                DemandMetrics {
+                    max_thrust: f64::NEG_INFINITY,
+                    min_thrust: f64::INFINITY,
+                    max_torque: [0.0; 3],
+                    max_rotor_speed: 0.0,
+                    min_rotor_speed_sq: f64::INFINITY,
+                    infeasible_fraction: 0.0,
+                };
+                n_agents
+            ],
+            infeasible: vec![0; n_agents],
+            samples: 0,
+        }
+    }
+
+    /// Adds the sample at time `t` from the team snapshot (hot path).
+    #[inline]
+    pub fn sample(&mut self, t: f64, team: &[crate::control::ChannelSample]) {
+        let mut spread = [0.0_f64; 4];
+        let dt = t - self.prev_t;
+        for (k, &(a, b)) in self.pairs.iter().enumerate() {
+            let (sa, sb) = (&team[a], &team[b]);
+            for c in 0..4 {
+                let e = (sa.q[c] - sa.rho[c]) - (sb.q[c] - sb.rho[c]);
+                spread[c] = spread[c].max(e.abs());
+                if self.started {
+                    let ep = self.prev[k][c];
+                    let i = &mut self.ints[k][c];
+                    i.iae += 0.5 * dt * (ep.abs() + e.abs());
+                    i.itae += 0.5 * dt * (self.prev_t * ep.abs() + t * e.abs());
+                    i.ise += 0.5 * dt * (ep * ep + e * e);
+                }
+                self.prev[k][c] = e;
+            }
+        }
+        if !self.started {
+            self.spread0 = spread;
+            for c in 0..4 {
+                self.tol[c] = (self.settings.consensus_fraction * spread[c])
+                    .max(self.settings.consensus_floor);
+            }
+            self.started = true;
+        }
+        for c in 0..4 {
+            if spread[c] > self.tol[c] {
+                self.last_violation[c] = t;
+            }
+        }
+        self.final_spread = spread;
+        if let Some(r) = self.reference
+            && t >= self.settings.settle_time
+        {
+            let sr = &team[r];
+            for &f in &self.team {
+                if f == r {
+                    continue;
+                }
+                let sf = &team[f];
+                let mut d2 = 0.0;
+                for c in 0..3 {
+                    let e = (sf.q[c] - sr.q[c]) - (sf.rho[c] - sr.rho[c]);
+                    d2 += e * e;
+                }
+                self.form_sq += d2;
+                self.form_max = self.form_max.max(d2.sqrt());
+                self.form_n += 1;
+            }
+        }
+        self.prev_t = t;
+        self.samples += 1;
+    }
+
+    /// Records agent `i`'s commanded wrench and the squared rotor speeds the
+    /// inverse mixer asked for; `feasible` says whether the rotors can give it.
+    #[inline]
+    pub fn demand(
+        &mut self,
+        i: usize,
+        w: &crate::model::Wrench,
+        omega_sq: &[f64; 4],
+        feasible: bool,
+    ) {
+        let d = &mut self.demand[i];
+        d.max_thrust = d.max_thrust.max(w.ft);
+        d.min_thrust = d.min_thrust.min(w.ft);
+        for k in 0..3 {
+            d.max_torque[k] = d.max_torque[k].max(w.tau[k].abs());
+        }
+        for s in omega_sq {
+            d.min_rotor_speed_sq = d.min_rotor_speed_sq.min(*s);
+            d.max_rotor_speed = d.max_rotor_speed.max(s.max(0.0).sqrt());
+        }
+        if !feasible {
+            self.infeasible[i] += 1;
+        }
+    }
+
+    /// The metrics so far; `ids` names the agents, `last_t` is the time reached.
+    pub fn finish(&self, ids: &[String], control_samples: usize) -> Metrics {
+        let pairs: Vec<PairMetrics> = self
+            .pairs
+            .iter()
+            .zip(&self.ints)
+            .map(|(&(a, b), i)| PairMetrics {
+                pair: [ids[a].clone(), ids[b].clone()],
+                x: i[0],
+                y: i[1],
+                altitude: i[2],
+                psi: i[3],
+            })
+            .collect();
+        let mut consensus = std::collections::BTreeMap::new();
+        if !self.pairs.is_empty() {
+            for c in 0..4 {
+                let time = if self.final_spread[c] > self.tol[c] {
+                    None
+                } else if self.last_violation[c] == f64::NEG_INFINITY {
+                    Some(0.0)
+                } else {
+                    Some(self.last_violation[c])
+                };
+                consensus.insert(
+                    CHANNELS[c].to_string(),
+                    ConsensusMetric {
+                        initial_spread: self.spread0[c],
+                        tolerance: self.tol[c],
+                        time,
+                        final_spread: self.final_spread[c],
+                    },
+                );
+            }
+        }
+        let iae: Vec<[f64; 4]> = self
+            .ints
+            .iter()
+            .map(|i| [i[0].iae, i[1].iae, i[2].iae, i[3].iae])
+            .collect();
+        let opi = if iae.is_empty() {
+            None
+        } else {
+            opi::opi(&iae, &self.settings.opi).ok()
+        };
+        let formation = (self.form_n > 0).then(|| FormationMetric {
+            settle_time: self.settings.settle_time,
+            max_error: self.form_max,
+            rms_error: (self.form_sq / self.form_n as f64).sqrt(),
+        });
+        let demands = ids
+            .iter()
+            .zip(&self.demand)
+            .zip(&self.infeasible)
+            .map(|((id, d), n)| {
+                let mut d = *d;
+                d.infeasible_fraction = if control_samples > 0 {
+                    *n as f64 / control_samples as f64
+                } else {
+                    0.0
+                };
+                (id.clone(), d)
+            })
+            .collect();
+        Metrics {
+            pairs,
+            opi,
+            consensus,
+            formation,
+            demands,
+        }
+    }
+}

@@ -1,0 +1,332 @@
+//! The plant: the full nonlinear 6-DoF quadrotor model of the paper.
+//!
+//! * [`Vehicle`] holds the physical parameters (Table 2 as defaults) and the
+//!   options beyond the paper (rotor-speed limits, first-order motor lag,
+//!   gyroscopic moments).
+//! * [`rigid_body_derivatives`] is Eq. (1) / (A15) exactly as printed, plus the
+//!   optional gyroscopic moments of Eq. (A12).
+//! * [`rotor`] is the rotor model of Eq. (A14) and its exact inverse.
+//!
+//! Frames: the inertial z axis points **down** (hover needs `f_t = m·g`), the
+//! thrust acts along −z_body, velocities `u v w` and rates `p q r` are in the
+//! body frame, angles are ZYX Euler angles. Altitude is `h = −z`.
+
+pub mod rotor;
+pub mod state;
+pub mod wind;
+
+pub use rotor::{RotorSpeeds, mix, unmix};
+pub use state::{AgentState, STATE_NAMES, StateIndex};
+
+use serde::{Deserialize, Serialize};
+
+/// Physical parameters of one quadrotor, named by the paper's symbols
+/// (Table 2), plus options beyond the paper that are off by default.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Vehicle {
+    /// Total mass m [kg] (Table 2: 0.964).
+    pub m: f64,
+    /// Gravitational acceleration g [m/s²] (Table 2: 9.81).
+    pub g: f64,
+    /// Moment of inertia about body x, I_xx [kg·m²] (Table 2: 8.5532e-3).
+    #[serde(rename = "Ixx")]
+    pub ixx: f64,
+    /// Moment of inertia about body y, I_yy [kg·m²] (Table 2: 8.5532e-3).
+    #[serde(rename = "Iyy")]
+    pub iyy: f64,
+    /// Moment of inertia about body z, I_zz [kg·m²] (Table 2: 1.476e-2).
+    #[serde(rename = "Izz")]
+    pub izz: f64,
+    /// Thrust coefficient b [N·s²] (Table 2: 7.66e-5), Eq. (A14).
+    pub b: f64,
+    /// Drag (yaw-torque) coefficient d [N·m·s²] (Table 2: 5.63e-6), Eq. (A14).
+    pub d: f64,
+    /// Motor-to-centre arm length l [m] (Table 2: 0.22), Eq. (A14).
+    pub l: f64,
+    /// Rotor inertia J_p [kg·m²] for the gyroscopic moments of Eq. (A12).
+    /// 0 (the paper's choice, "small enough to be neglected") switches them off.
+    #[serde(rename = "Jp")]
+    pub jp: f64,
+    /// Lower rotor-speed limit Ω_min [rad/s]; with `omega_max`, switches on the
+    /// rotor model: commands go through the inverse mixer and are clamped.
+    pub omega_min: Option<f64>,
+    /// Upper rotor-speed limit Ω_max [rad/s].
+    pub omega_max: Option<f64>,
+    /// First-order motor time constant τ_m [s]: Ω̇ = (Ω_cmd − Ω)/τ_m.
+    /// Absent: rotors reach the commanded speed at once.
+    pub motor_tau: Option<f64>,
+}
+
+impl Default for Vehicle {
+    fn default() -> Self {
+        Self::paper()
+    }
+}
+
+impl Vehicle {
+    /// Table 2 of the paper.
+    pub fn paper() -> Self {
+        Vehicle {
+            m: 0.964,
+            g: 9.81,
+            ixx: 8.5532e-3,
+            iyy: 8.5532e-3,
+            izz: 1.476e-2,
+            b: 7.66e-5,
+            d: 5.63e-6,
+            l: 0.22,
+            jp: 0.0,
+            omega_min: None,
+            omega_max: None,
+            motor_tau: None,
+        }
+    }
+
+    /// Whether commands pass through the rotor model (limits or motor lag on).
+    pub fn uses_rotor_model(&self) -> bool {
+        self.omega_min.is_some() || self.omega_max.is_some() || self.motor_tau.is_some()
+    }
+
+    /// Rotor speed at hover, √(m g / 4b) [rad/s] (≈ 175.7 for Table 2).
+    pub fn hover_rotor_speed(&self) -> f64 {
+        (self.m * self.g / (4.0 * self.b)).sqrt()
+    }
+
+    /// Checks physical sense; returns `(field, reason)` of the first problem.
+    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+        let positive = [
+            ("m", self.m),
+            ("g", self.g),
+            ("Ixx", self.ixx),
+            ("Iyy", self.iyy),
+            ("Izz", self.izz),
+            ("b", self.b),
+            ("d", self.d),
+            ("l", self.l),
+        ];
+        for (name, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err((name, format!("must be a positive finite number, got {v}")));
+            }
+        }
+        if !(self.jp.is_finite() && self.jp >= 0.0) {
+            return Err(("Jp", format!("must be >= 0, got {}", self.jp)));
+        }
+        if let Some(w) = self.omega_min
+            && !(w.is_finite() && w >= 0.0)
+        {
+            return Err(("omega_min", format!("must be >= 0, got {w}")));
+        }
+        if let Some(w) = self.omega_max
+            && !(w.is_finite() && w > 0.0)
+        {
+            return Err(("omega_max", format!("must be > 0, got {w}")));
+        }
+        if let (Some(lo), Some(hi)) = (self.omega_min, self.omega_max)
+            && lo >= hi
+        {
+            return Err((
+                "omega_max",
+                format!("must exceed omega_min ({lo}), got {hi}"),
+            ));
+        }
+        if let Some(tau) = self.motor_tau
+            && !(tau.is_finite() && tau > 0.0)
+        {
+            return Err(("motor_tau", format!("must be > 0, got {tau}")));
+        }
+        Ok(())
+    }
+}
+
+/// The four plant inputs of Eq. (1): total thrust and body torques.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Wrench {
+    /// Total thrust f_t [N], acting along −z_body.
+    pub ft: f64,
+    /// Body torques τ_x, τ_y, τ_z [N·m].
+    pub tau: [f64; 3],
+}
+
+/// Exogenous wind forces f_w (body frame, [N]) and torques τ_w ([N·m]) of Eq. (1).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Wind {
+    /// f_wx, f_wy, f_wz [N].
+    pub force: [f64; 3],
+    /// τ_wx, τ_wy, τ_wz [N·m].
+    pub torque: [f64; 3],
+}
+
+/// Precomputed constants of [`rigid_body_derivatives`], built once per agent.
+#[derive(Clone, Copy, Debug)]
+pub struct PlantConstants {
+    inv_m: f64,
+    g: f64,
+    inv_ixx: f64,
+    inv_iyy: f64,
+    inv_izz: f64,
+    a_p: f64,
+    a_q: f64,
+    a_r: f64,
+    jp: f64,
+}
+
+impl PlantConstants {
+    /// Precomputes the inertia ratios of Eq. (1)(d–f).
+    pub fn new(v: &Vehicle) -> Self {
+        PlantConstants {
+            inv_m: 1.0 / v.m,
+            g: v.g,
+            inv_ixx: 1.0 / v.ixx,
+            inv_iyy: 1.0 / v.iyy,
+            inv_izz: 1.0 / v.izz,
+            a_p: (v.iyy - v.izz) / v.ixx,
+            a_q: (v.izz - v.ixx) / v.iyy,
+            a_r: (v.ixx - v.iyy) / v.izz,
+            jp: v.jp,
+        }
+    }
+}
+
+/// Eq. (1) / (A15): time derivative of the 12 rigid-body states
+/// `[x y z φ θ ψ u v w p q r]` under thrust/torques `w`, wind `wind` and, when
+/// `J_p > 0`, the gyroscopic moments of Eq. (A12) with the net rotor speed
+/// `omega_r = Ω1 − Ω2 + Ω3 − Ω4` (the `(−1)^{i+1}` sum).
+///
+/// Hot path: no allocation. The caller guards |θ| away from 90° (tan θ, 1/cos θ).
+#[inline]
+pub fn rigid_body_derivatives(
+    c: &PlantConstants,
+    s: &[f64; 12],
+    w: &Wrench,
+    wind: &Wind,
+    omega_r: f64,
+) -> [f64; 12] {
+    let [_, _, _, phi, theta, psi, u, v, wv, p, q, r] = *s;
+    let (sphi, cphi) = phi.sin_cos();
+    let (sth, cth) = theta.sin_cos();
+    let (spsi, cpsi) = psi.sin_cos();
+    let tth = sth / cth;
+    // Eq. (1)(a)-(c), kinematics: inertial velocity = R_zyx · body velocity (A4, A7).
+    let xd = cpsi * cth * u
+        + (cpsi * sphi * sth - cphi * spsi) * v
+        + (sphi * spsi + cphi * cpsi * sth) * wv;
+    let yd = cth * spsi * u
+        + (cphi * cpsi + sphi * spsi * sth) * v
+        + (cphi * spsi * sth - cpsi * sphi) * wv;
+    let zd = -sth * u + cth * sphi * v + cphi * cth * wv;
+    // Translational dynamics, body frame.
+    let ud = r * v - q * wv - c.g * sth + wind.force[0] * c.inv_m;
+    let vd = -r * u + p * wv + c.g * sphi * cth + wind.force[1] * c.inv_m;
+    let wd = q * u - p * v + c.g * cth * cphi + (wind.force[2] - w.ft) * c.inv_m;
+    // Eq. (1)(d)-(f), Euler-angle kinematics (A6).
+    let phid = p + sphi * tth * q + cphi * tth * r;
+    let thetad = cphi * q - sphi * r;
+    let psid = (sphi * q + cphi * r) / cth;
+    // Rotational dynamics; m_B = τ + τ_w − m_g (A11) with m_g = J_p (q, −p, 0) Ω_r (A12).
+    let (gx, gy) = if c.jp > 0.0 {
+        (c.jp * q * omega_r, -c.jp * p * omega_r)
+    } else {
+        (0.0, 0.0)
+    };
+    let pd = c.a_p * r * q + (w.tau[0] + wind.torque[0] - gx) * c.inv_ixx;
+    let qd = c.a_q * p * r + (w.tau[1] + wind.torque[1] - gy) * c.inv_iyy;
+    let rd = c.a_r * p * q + (w.tau[2] + wind.torque[2]) * c.inv_izz;
+    [xd, yd, zd, phid, thetad, psid, ud, vd, wd, pd, qd, rd]
+}
+
+/// Inertial velocity `[ẋ ẏ ż]` of a state (Eq. (1)(a)-(c)).
+#[inline]
+pub fn inertial_velocity(s: &[f64]) -> [f64; 3] {
+    let (phi, theta, psi, u, v, w) = (s[3], s[4], s[5], s[6], s[7], s[8]);
+    let (sphi, cphi) = phi.sin_cos();
+    let (sth, cth) = theta.sin_cos();
+    let (spsi, cpsi) = psi.sin_cos();
+    [
+        cpsi * cth * u
+            + (cpsi * sphi * sth - cphi * spsi) * v
+            + (sphi * spsi + cphi * cpsi * sth) * w,
+        cth * spsi * u
+            + (cphi * cpsi + sphi * spsi * sth) * v
+            + (cphi * spsi * sth - cpsi * sphi) * w,
+        -sth * u + cth * sphi * v + cphi * cth * w,
+    ]
+}
+
+/// Euler-angle rates `[φ̇ θ̇ ψ̇]` of a state (Eq. (1)(d)-(f)).
+#[inline]
+pub fn euler_rates(s: &[f64]) -> [f64; 3] {
+    let (phi, theta, p, q, r) = (s[3], s[4], s[9], s[10], s[11]);
+    let (sphi, cphi) = phi.sin_cos();
+    let (sth, cth) = theta.sin_cos();
+    [
+        p + sphi * sth / cth * q + cphi * sth / cth * r,
+        cphi * q - sphi * r,
+        (sphi * q + cphi * r) / cth,
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hover_is_an_equilibrium() {
+        let v = Vehicle::paper();
+        let c = PlantConstants::new(&v);
+        let d = rigid_body_derivatives(
+            &c,
+            &[1.0, 2.0, -3.0, 0.0, 0.0, 0.7, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            &Wrench {
+                ft: v.m * v.g,
+                tau: [0.0; 3],
+            },
+            &Wind::default(),
+            0.0,
+        );
+        assert!(d.iter().all(|x| x.abs() < 1e-12), "{d:?}");
+        assert!((v.hover_rotor_speed() - 175.7).abs() < 0.1);
+    }
+
+    #[test]
+    fn kinematics_match_rotation_matrix() {
+        // Eq. (1)(a)-(c) is R_zyx (A4) times the body velocity.
+        let s = [0.0, 0.0, 0.0, 0.3, -0.2, 1.1, 0.5, -0.4, 0.9, 0.0, 0.0, 0.0];
+        let (phi, th, psi) = (s[3], s[4], s[5]);
+        let r = nalgebra::Rotation3::from_euler_angles(phi, th, psi);
+        let vb = nalgebra::Vector3::new(s[6], s[7], s[8]);
+        let vi = r * vb;
+        let got = inertial_velocity(&s);
+        for k in 0..3 {
+            assert!((got[k] - vi[k]).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn gyroscopic_moment_sign() {
+        let mut v = Vehicle::paper();
+        v.jp = 1e-4;
+        let c = PlantConstants::new(&v);
+        let mut s = [0.0; 12];
+        s[10] = 1.0; // q
+        let d = rigid_body_derivatives(&c, &s, &Wrench::default(), &Wind::default(), 100.0);
+        // ṗ = −J_p q Ω_r / I_xx
+        assert!((d[9] + 1e-4 * 100.0 / v.ixx).abs() < 1e-12);
+    }
+
+    #[test]
+    fn validate_rejects_bad_mass() {
+        let v = Vehicle {
+            m: -1.0,
+            ..Vehicle::paper()
+        };
+        assert_eq!(v.validate().unwrap_err().0, "m");
+        let v = Vehicle {
+            omega_min: Some(500.0),
+            omega_max: Some(100.0),
+            ..Vehicle::paper()
+        };
+        assert_eq!(v.validate().unwrap_err().0, "omega_max");
+    }
+}

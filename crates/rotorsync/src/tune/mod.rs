@@ -1,0 +1,3 @@
+//! Tuning: optimizers and the simulation as an objective.
+
+pub mod optim;
