@@ -174,7 +174,11 @@ pub fn dopri5_integrate<const N: usize>(
             let sc = s.atol + s.rtol * y[i].abs().max(ynew[i].abs());
             let r = (e / sc).abs();
             // NaN compares false with max: count it as a failed step.
-            err = if r.is_nan() || !ynew[i].is_finite() { f64::INFINITY } else { err.max(r) };
+            err = if r.is_nan() || !ynew[i].is_finite() {
+                f64::INFINITY
+            } else {
+                err.max(r)
+            };
         }
         if !err.is_finite() {
             err = 1e10;

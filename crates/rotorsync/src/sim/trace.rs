@@ -86,3 +86,69 @@ impl Trace {
         )
     }
 }
+
+/// Channels of the pairwise analysis, with their trace column names and
+/// the target column (leader reference or follower consensus target).
+pub const CHANNEL_COLUMNS: [(&str, &str); 4] = [
+    ("x", "x_ref"),
+    ("y", "y_ref"),
+    ("altitude", "altitude_ref"),
+    ("psi", "psi_ref"),
+];
+
+impl Trace {
+    /// Sample times.
+    pub fn times(&self) -> Vec<f64> {
+        self.column("t").unwrap_or_default()
+    }
+
+    /// Deviation of an agent from its formation slot, per sample, for channel
+    /// `c` (0..4 = x, y, altitude, ψ): `q − target` for a follower, 0 for the
+    /// leader (the slot is defined relative to it). Pairwise errors minus the
+    /// formation offsets are differences of these: for agents a, b,
+    /// `(q_a − ρ_a) − (q_b − ρ_b) = d_a − d_b`.
+    pub fn slot_deviation(&self, id: &str, c: usize, is_leader: bool) -> Option<Vec<f64>> {
+        let (q, target) = CHANNEL_COLUMNS[c];
+        let qv = self.column(&format!("{id}.{q}"))?;
+        if is_leader {
+            return Some(vec![0.0; qv.len()]);
+        }
+        let tv = self.column(&format!("{id}.{target}"))?;
+        Some(
+            qv.iter()
+                .zip(&tv)
+                .map(|(a, b)| if b.is_nan() { *a } else { a - b })
+                .collect(),
+        )
+    }
+
+    /// Largest distance of any follower from its formation slot (x, y,
+    /// altitude), per sample.
+    pub fn formation_error(&self, followers: &[&str]) -> Vec<f64> {
+        let n = self.rows();
+        let mut out = vec![0.0_f64; n];
+        for f in followers {
+            let d: Vec<Vec<f64>> = (0..3)
+                .filter_map(|c| self.slot_deviation(f, c, false))
+                .collect();
+            if d.len() < 3 {
+                continue;
+            }
+            for k in 0..n {
+                let e = (d[0][k].powi(2) + d[1][k].powi(2) + d[2][k].powi(2)).sqrt();
+                out[k] = out[k].max(e);
+            }
+        }
+        out
+    }
+}
+
+/// Earliest sample time after which `values` stay at or below `tol` (None if
+/// the last value is above it).
+pub fn settled_after(times: &[f64], values: &[f64], tol: f64) -> Option<f64> {
+    match values.iter().rposition(|v| *v > tol || v.is_nan()) {
+        None => times.first().copied(),
+        Some(k) if k + 1 < times.len() => Some(times[k + 1]),
+        Some(_) => None,
+    }
+}
