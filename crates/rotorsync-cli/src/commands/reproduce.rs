@@ -422,12 +422,13 @@ fn claims(e: &Experiment, d: &Done) -> Vec<Claim> {
                     .zip(tr.column("L.altitude_ref").unwrap_or_default())
                     .map(|(a, b)| (a - b).abs())
                     .collect();
-                let k50 = index_at(&t, 55.0);
-                let rec = max_after(&t[k50..], &ldev[k50..], 55.0);
+                let k50 = index_at(&t, 50.0);
+                let peak_l = max_after(&t[k50..], &ldev[k50..], 50.0);
+                let back = settled_after(&t[k50..], &ldev[k50..], 0.01);
                 v.push(claim(
                     "the leader rejects the 100 N f_wz step (IADRC)",
-                    format!("leader altitude error after t = 55 s ≤ {:.2} mm", rec * 1e3),
-                    rec < 0.01,
+                    format!("leader altitude dips by at most {peak_l:.3} m and is back within 1 cm {} after the step", back.map_or("never".into(), |b| format!("{:.2} s", b - 50.0))),
+                    back.is_some_and(|b| b - 50.0 < 5.0),
                 ));
             }
         }

@@ -50,8 +50,11 @@ pub fn write_trace(path: &Path, t: &Trace) -> CliResult {
         for (j, v) in row.iter().enumerate() {
             if j > 0 {
                 w.write_all(b",").map_err(io)?;
+                write!(w, "{v}").map_err(io)?;
+            } else {
+                // Time as k·dt, printed without the binary rounding noise.
+                write!(w, "{}", (v * 1e9).round() / 1e9).map_err(io)?;
             }
-            write!(w, "{v}").map_err(io)?;
         }
         w.write_all(b"\n").map_err(io)?;
     }
