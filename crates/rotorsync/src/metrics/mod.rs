@@ -199,6 +199,7 @@ impl MetricsAccumulator {
 
     /// Adds the sample at time `t` from the team snapshot (hot path).
     #[inline]
+    #[allow(clippy::needless_range_loop)] // per-channel arrays indexed in parallel
     pub fn sample(&mut self, t: f64, team: &[crate::control::ChannelSample]) {
         let mut spread = [0.0_f64; 4];
         let dt = t - self.prev_t;
@@ -279,6 +280,7 @@ impl MetricsAccumulator {
         }
     }
 
+    #[allow(clippy::needless_range_loop)] // per-channel arrays indexed in parallel
     /// The metrics so far; `ids` names the agents, `last_t` is the time reached.
     pub fn finish(&self, ids: &[String], control_samples: usize) -> Metrics {
         let pairs: Vec<PairMetrics> = self

@@ -172,6 +172,51 @@ fn check_limits(l: &CommandLimits, prefix: &str) -> Result<(), ScenarioError> {
         .map_err(|(f, r)| ScenarioError::field(format!("{prefix}.limits.{f}"), r))
 }
 
+/// Maps a controller-parameter error to the field it names in the file.
+fn control_field(e: crate::control::iadrc::ControlError, cp: &str, channel: &str) -> ScenarioError {
+    use crate::control::iadrc::ControlError;
+    match e {
+        ControlError::InvalidParameter {
+            name,
+            value,
+            requirement,
+        } => {
+            let rest = name
+                .strip_prefix("iadrc.")
+                .map_or(name.clone(), |r| format!("{channel}.{r}"));
+            ScenarioError::field(
+                format!("{cp}.{rest}"),
+                format!("is {value}, must be {requirement}"),
+            )
+        }
+        other => ScenarioError::field(format!("{cp}.{channel}"), other.to_string()),
+    }
+}
+
+/// Builds each IADRC channel once to check its parameters.
+fn check_iadrc(
+    channels: &[(&str, &crate::control::IadrcParams)],
+    dtc: f64,
+    cp: &str,
+) -> Result<(), ScenarioError> {
+    for (ch, p) in channels {
+        crate::control::Iadrc::new(p, dtc).map_err(|e| control_field(e, cp, ch))?;
+    }
+    Ok(())
+}
+
+fn check_gains(g: &ConsensusGains, prefix: &str) -> Result<(), ScenarioError> {
+    for (name, v) in ConsensusGains::NAMES.iter().zip(g.as_array()) {
+        if !v.is_finite() {
+            return Err(ScenarioError::field(
+                format!("{prefix}.{name}"),
+                format!("must be finite, got {v}"),
+            ));
+        }
+    }
+    Ok(())
+}
+
 fn schedule_rows(v: &toml::Value, field: &str) -> Result<Vec<[f64; 5]>, ScenarioError> {
     let rows: Vec<Vec<f64>> = from_value(v.clone(), field)?;
     if rows.is_empty() {
@@ -333,14 +378,8 @@ impl Scenario {
 
         let shared_gains: ConsensusGains =
             with_defaults(&ConsensusGains::paper(), f.consensus.as_ref(), "consensus")?;
-        for (name, v) in ConsensusGains::NAMES.iter().zip(shared_gains.as_array()) {
-            if !v.is_finite() {
-                return Err(ScenarioError::field(
-                    format!("consensus.{name}"),
-                    "must be finite",
-                ));
-            }
-        }
+        check_gains(&shared_gains, "consensus")?;
+        let dtc = dt * control_every as f64;
 
         let mut ids: Vec<String> = Vec::new();
         let mut agents = Vec::with_capacity(f.agents.len());
@@ -459,6 +498,22 @@ impl Scenario {
                             let cfg: LeaderConfig =
                                 with_defaults(&LeaderConfig::default(), Some(&t), &cp)?;
                             check_limits(&cfg.limits, &cp)?;
+                            check_iadrc(
+                                &[
+                                    ("altitude", &cfg.altitude),
+                                    ("roll", &cfg.roll),
+                                    ("pitch", &cfg.pitch),
+                                    ("yaw", &cfg.yaw),
+                                ],
+                                dtc,
+                                &cp,
+                            )?;
+                            cfg.x
+                                .validate("x")
+                                .map_err(|e| control_field(e, &cp, "x"))?;
+                            cfg.y
+                                .validate("y")
+                                .map_err(|e| control_field(e, &cp, "y"))?;
                             crate::control::leader::ReferenceSet::new(&cfg.references)
                                 .map_err(|r| ScenarioError::field(format!("{cp}.references"), r))?;
                             ControllerSpec::Leader(Box::new(cfg))
@@ -470,6 +525,8 @@ impl Scenario {
                             };
                             let cfg: FollowerConfig = with_defaults(&base, Some(&t), &cp)?;
                             check_limits(&cfg.limits, &cp)?;
+                            check_gains(&cfg.gains, &format!("{cp}.gains"))?;
+                            check_iadrc(&[("roll", &cfg.roll), ("pitch", &cfg.pitch)], dtc, &cp)?;
                             ControllerSpec::Follower(Box::new(cfg))
                         }
                         other => {
@@ -645,6 +702,20 @@ impl Scenario {
 
         let form = f.formation.clone().unwrap_or_default();
         let ms = f.metrics.clone().unwrap_or_default();
+        let team = agents.iter().filter(|a| a.role != Role::Solo).count();
+        let team = if team < 2 { agents.len() } else { team };
+        if let Some(w) = &ms.opi {
+            w.validate(team * (team - 1) / 2)
+                .map_err(|e| ScenarioError::field("metrics.opi", e.to_string()))?;
+        }
+        if let Some(s) = ms.settle_time
+            && !(s.is_finite() && s >= 0.0)
+        {
+            return Err(ScenarioError::field(
+                "metrics.settle_time",
+                format!("must be >= 0, got {s}"),
+            ));
+        }
         let metrics = MetricsSettings {
             consensus_fraction: positive(
                 "metrics.consensus_fraction",
