@@ -1,0 +1,139 @@
+//! Every scenario in `scenarios/examples/` parses, validates and runs to its
+//! final time without diverging. The examples are documentation
+//! (`docs/scenario.md` points to them), so a change of the file format or of
+//! the controllers that breaks one of them must fail here.
+
+use rotorsync::{Scenario, Simulation};
+use std::path::{Path, PathBuf};
+
+/// Examples left out of the run, with the bug that stops them. Each entry
+/// must name a file that exists, so a fixed bug is not forgotten here.
+const SKIP: &[(&str, &str)] = &[];
+
+/// Examples that must exist: the six basic ones and one per feature.
+const EXPECTED: &[&str] = &[
+    "free_fall",
+    "hover",
+    "rotor_schedule",
+    "wind_gust",
+    "leader_step",
+    "leader_helix",
+    "formation_triangle",
+    "leader_frame",
+    "switching_graph",
+    "leaderless",
+    "adjacency",
+    "six_agents",
+    "actuator_limits",
+    "gyroscopic",
+    "printed_variant",
+    "per_agent_vehicle",
+];
+
+fn examples_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/examples")
+}
+
+/// `scenarios/examples/*.toml`, sorted by name.
+fn example_files() -> Vec<PathBuf> {
+    let dir = examples_dir();
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|entry| entry.expect("readable directory entry").path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    files
+}
+
+fn stem(p: &Path) -> String {
+    p.file_stem()
+        .and_then(|s| s.to_str())
+        .expect("UTF-8 file name")
+        .to_string()
+}
+
+/// Parses, validates and runs one example; `Err` says what went wrong.
+fn run_example(path: &Path) -> Result<(), String> {
+    let src = std::fs::read_to_string(path).map_err(|e| format!("cannot read: {e}"))?;
+    let sc = Scenario::from_toml_str(&src, &stem(path)).map_err(|e| format!("invalid: {e}"))?;
+    let mut sim = Simulation::new(&sc, false).map_err(|e| format!("cannot build: {e}"))?;
+    let out = sim.run();
+    if let Some(f) = &out.failure {
+        return Err(format!("failed: {f}"));
+    }
+    if out.steps != sc.sim.steps {
+        return Err(format!("ran {} of {} steps", out.steps, sc.sim.steps));
+    }
+    if (out.t_end - sc.sim.t_final).abs() > sc.sim.dt {
+        return Err(format!(
+            "stopped at t = {} instead of t_final = {}",
+            out.t_end, sc.sim.t_final
+        ));
+    }
+    // Every metric that was computed is a number (no NaN leaking out of a run
+    // that was not flagged as diverged).
+    if let Some(opi) = out.metrics.opi
+        && !opi.is_finite()
+    {
+        return Err(format!("OPI is {opi}"));
+    }
+    for p in &out.metrics.pairs {
+        for (ch, e) in [
+            ("x", p.x),
+            ("y", p.y),
+            ("altitude", p.altitude),
+            ("psi", p.psi),
+        ] {
+            if !(e.iae.is_finite() && e.itae.is_finite() && e.ise.is_finite()) {
+                return Err(format!("pair {:?} channel {ch}: {e:?}", p.pair));
+            }
+        }
+    }
+    Ok(())
+}
+
+#[test]
+fn every_expected_example_exists() {
+    let names: Vec<String> = example_files().iter().map(|p| stem(p)).collect();
+    let missing: Vec<&&str> = EXPECTED
+        .iter()
+        .filter(|n| !names.iter().any(|m| m == *n))
+        .collect();
+    assert!(
+        missing.is_empty(),
+        "missing examples {missing:?} in {}",
+        examples_dir().display()
+    );
+    for (name, bug) in SKIP {
+        assert!(
+            names.iter().any(|m| m == name),
+            "skip list names `{name}` ({bug}) but there is no such example"
+        );
+    }
+}
+
+#[test]
+fn every_example_runs_to_the_end() {
+    let files = example_files();
+    assert!(
+        files.len() >= EXPECTED.len(),
+        "only {} examples found",
+        files.len()
+    );
+    let mut failures = Vec::new();
+    let mut ran = 0;
+    for path in &files {
+        let name = stem(path);
+        if let Some((_, bug)) = SKIP.iter().find(|(n, _)| *n == name) {
+            eprintln!("skipping {name}: {bug}");
+            continue;
+        }
+        match run_example(path) {
+            Ok(()) => ran += 1,
+            Err(e) => failures.push(format!("{}: {e}", path.display())),
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+    assert_eq!(ran + SKIP.len(), files.len());
+}
