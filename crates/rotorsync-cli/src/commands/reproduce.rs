@@ -352,9 +352,9 @@ fn claims(e: &Experiment, d: &Done) -> Vec<Claim> {
         "tuning" => {
             let opi = m.opi.unwrap_or(f64::NAN);
             v.push(claim(
-                format!("OPI = {TABLE8_OPI} with the Table 7 gains (Table 8)"),
-                format!("OPI = {opi:.6} (see the Table 8 comparison below)"),
-                opi.is_finite() && opi <= TABLE8_OPI * 2.0,
+                format!("the Table 7 gains give OPI = {TABLE8_OPI} (Table 8)"),
+                format!("OPI = {opi:.6} with the same gains (lower is better; see the Table 8 comparison below)"),
+                opi.is_finite() && opi <= TABLE8_OPI,
             ));
         }
         "triangle" => {
@@ -554,7 +554,7 @@ pub fn reproduce(out: &Path, only: Option<&str>, list: bool, no_tune: bool) -> C
     let mut report = Report::new("rotorsync: reproduction of the paper's Section 4");
     report.paragraph(
         "Genetic Optimization-Based Consensus Control of Multi-Agent 6-DoF UAV System (Sensors 2020, 20(12), 3576), rerun by \
-         `rotorsync reproduce` on the full nonlinear model of Eq. (1) for every agent, with the resolutions of \
+         rotorsync reproduce on the full nonlinear model of Eq. (1) for every agent, with the resolutions of \
          docs/paper-deviations.md. Each table sets the paper's claim beside the figure rotorsync measured.",
     );
     let mut speed_rows = Vec::new();
