@@ -1,0 +1,222 @@
+//! `rotorsync run`, `check` and `--help` on the shipped scenarios.
+
+use assert_cmd::Command;
+use std::path::{Path, PathBuf};
+
+fn repo(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../")
+        .join(rel)
+}
+
+fn rotorsync() -> Command {
+    Command::cargo_bin("rotorsync").expect("binary built")
+}
+
+/// Header and rows of a trace.csv.
+fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<String> = lines
+        .next()
+        .expect("header")
+        .split(',')
+        .map(String::from)
+        .collect();
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| {
+            l.split(',')
+                .map(|v| {
+                    v.parse::<f64>()
+                        .unwrap_or_else(|_| panic!("bad number `{v}`"))
+                })
+                .collect()
+        })
+        .collect();
+    for r in &rows {
+        assert_eq!(r.len(), header.len());
+    }
+    (header, rows)
+}
+
+fn column(header: &[String], rows: &[Vec<f64>], name: &str) -> Vec<f64> {
+    let i = header
+        .iter()
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("no column {name}"));
+    rows.iter().map(|r| r[i]).collect()
+}
+
+#[test]
+fn run_hover_writes_trace_and_summary() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("hover");
+    let o = rotorsync()
+        .arg("run")
+        .arg(repo("scenarios/examples/hover.toml"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        o.stderr.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let stdout = String::from_utf8(o.stdout).unwrap();
+    assert!(
+        stdout.contains("hover") && stdout.contains("5000 steps"),
+        "{stdout}"
+    );
+
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "scenario",
+        "dt",
+        "t_final",
+        "steps",
+        "agents",
+        "wall_time_s",
+        "agent_steps_per_s",
+        "status",
+    ] {
+        assert!(
+            summary.get(key).is_some(),
+            "summary lacks `{key}`: {summary}"
+        );
+    }
+    assert_eq!(summary["scenario"], "hover");
+    assert_eq!(summary["status"], "ok");
+    assert_eq!(summary["dt"].as_f64(), Some(0.001));
+    assert_eq!(summary["t_final"].as_f64(), Some(5.0));
+    assert_eq!(summary["steps"], 5000);
+    assert_eq!(summary["agents"], serde_json::json!(["Q"]));
+    assert!(summary["wall_time_s"].as_f64().unwrap() >= 0.0);
+    assert!(summary["agent_steps_per_s"].as_f64().unwrap() > 0.0);
+    assert!(summary["failure"].is_null());
+
+    // trace.csv: record_every = 0.01 s over 5 s → 501 rows, and the agent hovers.
+    let (header, rows) = read_csv(&out.join("trace.csv"));
+    assert_eq!(header[0], "t");
+    assert_eq!(header.len(), 1 + 25);
+    assert_eq!(rows.len(), 501);
+    assert_eq!(rows[0][0], 0.0);
+    assert!((rows[500][0] - 5.0).abs() < 1e-9);
+    let z = column(&header, &rows, "Q.z");
+    // 9.45684 N is m·g of Table 2 to the last printed digit: z stays at −1.
+    assert!(z.iter().all(|z| (z + 1.0).abs() < 1e-6), "z drifted");
+}
+
+#[test]
+fn run_without_trace_writes_only_the_summary() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("o");
+    rotorsync()
+        .arg("run")
+        .arg(repo("scenarios/examples/free_fall.toml"))
+        .arg("--out")
+        .arg(&out)
+        .arg("--no-trace")
+        .assert()
+        .success();
+    assert!(out.join("summary.json").is_file());
+    assert!(!out.join("trace.csv").exists());
+}
+
+#[test]
+fn run_rotor_schedule_example_follows_a14() {
+    // Rotor speeds with a motor lag of 20 ms; between t = 1 s and 2 s rotors
+    // 2 and 4 spin faster: τ_z = d (Ω2² + Ω4² − Ω1² − Ω3²) > 0, so ψ grows.
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("rs");
+    rotorsync()
+        .arg("run")
+        .arg(repo("scenarios/examples/rotor_schedule.toml"))
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .success();
+    let (h, rows) = read_csv(&out.join("trace.csv"));
+    let t = column(&h, &rows, "t");
+    let psi = column(&h, &rows, "Q.psi");
+    let o2 = column(&h, &rows, "Q.omega2");
+    let o1 = column(&h, &rows, "Q.omega1");
+    let at = |x: f64| t.iter().position(|v| (v - x).abs() < 1e-9).unwrap();
+    // Hover speeds reached after 50 lag constants.
+    assert!((o1[at(1.0)] - 175.7).abs() < 1e-6);
+    // Manoeuvre: the lagged speeds settle at the commands well before t = 2 s.
+    assert!((o2[at(1.9)] - 181.3).abs() < 1e-6 && (o1[at(1.9)] - 170.0).abs() < 1e-6);
+    assert!(psi[at(1.0)].abs() < 1e-9);
+    assert!(psi[at(2.0)] > psi[at(1.5)] && psi[at(1.5)] > 0.0);
+    // After the yaw torque stops, ψ̇ = r stays (no yaw damping in Eq. (1)).
+    let r = column(&h, &rows, "Q.r");
+    assert!(r[at(2.9)] > 0.0 && (r[at(2.9)] - r[at(2.5)]).abs() < 1e-6);
+}
+
+#[test]
+fn check_prints_laplacian_and_consensus_modes() {
+    let o = rotorsync()
+        .arg("check")
+        .arg(repo("scenarios/paper/consensus.toml"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0));
+    let s = String::from_utf8(o.stdout).unwrap();
+    assert!(s.contains("scenario `consensus` is valid"), "{s}");
+    assert!(s.contains("Laplacian"), "{s}");
+    // Figure 7: F1 and F2 both hear L and each other: rows [−1 2 −1], [−1 −1 2].
+    let lap = &s[s.find("Laplacian").unwrap()..];
+    let row = |id: &str| {
+        lap.lines()
+            .find(|l| l.trim_start().starts_with(id) && l.contains('['))
+            .unwrap_or_else(|| panic!("no Laplacian row for {id}:\n{s}"))
+            .to_string()
+    };
+    let nums = |l: &str| -> Vec<f64> {
+        let inner = &l[l.find('[').unwrap() + 1..l.find(']').unwrap()];
+        inner
+            .split_whitespace()
+            .map(|v| v.parse().unwrap())
+            .collect()
+    };
+    assert_eq!(nums(&row("F1")), vec![-1.0, 2.0, -1.0]);
+    assert_eq!(nums(&row("F2")), vec![-1.0, -1.0, 2.0]);
+    // Reduced Laplacian eigenvalues λ = 1 and 3, each with its predicted modes.
+    assert!(s.contains("λ = {1.0000, 3.0000}"), "{s}");
+    for ch in ["x", "y", "altitude", "psi"] {
+        assert!(
+            s.lines()
+                .any(|l| l.trim_start().starts_with(ch) && l.contains("roots of")),
+            "no mode prediction for {ch}"
+        );
+    }
+    let l1 = s.lines().filter(|l| l.contains("λ = 1.0000 ")).count();
+    let l3 = s.lines().filter(|l| l.contains("λ = 3.0000 ")).count();
+    assert_eq!((l1, l3), (4, 4), "{s}");
+    assert!(!s.contains("UNSTABLE"));
+}
+
+#[test]
+fn help_works_for_every_subcommand() {
+    let o = rotorsync().arg("--help").output().unwrap();
+    assert!(o.status.success());
+    let top = String::from_utf8(o.stdout).unwrap();
+    for sub in ["run", "check", "reproduce", "tune"] {
+        assert!(top.contains(sub), "top-level help lacks {sub}");
+        for flag in ["--help", "-h"] {
+            let o = rotorsync().arg(sub).arg(flag).output().unwrap();
+            assert!(o.status.success(), "{sub} {flag}");
+            let s = String::from_utf8(o.stdout).unwrap();
+            assert!(s.contains(&format!("Usage: rotorsync {sub}")), "{sub}: {s}");
+        }
+        let o = rotorsync().arg("help").arg(sub).output().unwrap();
+        assert!(o.status.success(), "help {sub}");
+    }
+}
