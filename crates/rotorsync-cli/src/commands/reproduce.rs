@@ -623,7 +623,9 @@ pub fn reproduce(out: &Path, only: Option<&str>, list: bool, no_tune: bool) -> C
             report.image(format!("{}/{img}", e.name), caption);
         }
     }
-    let _ = no_tune; // the tuning comparison section is added with the tuner
+    if !no_tune && only.is_none_or(|n| n == "tuning") {
+        super::compare::tuning_section(&mut report, out)?;
+    }
     report.heading(2, "Speed");
     report.table(
         vec![
