@@ -163,7 +163,7 @@ fn plots(dir: &Path, e: &Experiment, d: &Done) -> CliResult<Vec<(String, String)
     for (q, r, label) in channels {
         let mut series = Vec::new();
         for (i, id) in ids.iter().enumerate() {
-            series.push(Series::new(format!("{id}"), &t, col(&format!("{id}.{q}"))).agent(i));
+            series.push(Series::new(id.clone(), &t, col(&format!("{id}.{q}"))).agent(i));
             let is_leader = Some(i) == leader;
             let lbl = if is_leader {
                 format!("{id} reference")
@@ -177,7 +177,7 @@ fn plots(dir: &Path, e: &Experiment, d: &Done) -> CliResult<Vec<(String, String)
             );
         }
         ps.push(Panel {
-            title: format!("{q}"),
+            title: q.to_string(),
             y_label: label.to_string(),
             series,
         });
@@ -499,9 +499,9 @@ fn table8(report: &mut Report, d: &Done) {
     let mut rows = Vec::new();
     for (c, name) in names.iter().enumerate() {
         let mut row = vec![name.to_string()];
-        for p in 0..3 {
+        for (p, paper) in TABLE8[c].iter().enumerate() {
             let ours = iae.get(p).map_or(f64::NAN, |r| r[c]);
-            row.push(format!("{:.6} / {:.6}", TABLE8[c][p], ours));
+            row.push(format!("{paper:.6} / {ours:.6}"));
         }
         rows.push(row);
     }
@@ -557,6 +557,15 @@ pub fn reproduce(out: &Path, only: Option<&str>, list: bool, no_tune: bool) -> C
          rotorsync reproduce on the full nonlinear model of Eq. (1) for every agent, with the resolutions of \
          docs/paper-deviations.md. Each table sets the paper's claim beside the figure rotorsync measured.",
     );
+    report.paragraph("Produced by:");
+    report.code(format!(
+        "cargo run --release -- reproduce --out {}{}",
+        out.display(),
+        match only {
+            Some(n) => format!(" --only {n}"),
+            None => String::new(),
+        }
+    ));
     let mut speed_rows = Vec::new();
     let mut all_hold = true;
     let n = chosen.len();
