@@ -314,8 +314,6 @@ fn divergence_past_the_tilt_bound_is_detected() {
 }
 
 #[test]
-#[ignore = "bug: sim/mod.rs run() records the failing step's time twice when it is a record step \
-            (record(t) at the top of the step and again after integrate() fails)"]
 fn divergence_trace_has_no_duplicate_row() {
     let (out, tr, _) = run(&flip(0.001));
     let f = out.failure.expect("diverges");

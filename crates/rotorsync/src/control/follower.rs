@@ -2,7 +2,8 @@
 //! (Eq. 26, with the local damping of Eq. 25), altitude (Eq. 29, applied to
 //! h = −z) and yaw (Eq. 32), and local IADRCs on φ and θ only.
 
-use super::{ChannelSample, CommandLimits, Iadrc, IadrcParams, tilt_from_acceleration};
+use super::leader::tilt_from_acceleration_sc;
+use super::{ChannelSample, CommandLimits, Iadrc, IadrcParams};
 use crate::formation::FormationLaw;
 use crate::graph::Digraph;
 use crate::model::Wrench;
@@ -145,8 +146,8 @@ pub fn consensus_sums(
     }
     if law == FormationLaw::Printed {
         // The j = i term: ℓᵢᵢ (qᵢ − qᵢ − ρᵢ) = −d_in(i) ρᵢ.
-        for c in 0..4 {
-            pos[c] -= degree * me.rho[c];
+        for (p, rho) in pos.iter_mut().zip(me.rho) {
+            *p -= degree * rho;
         }
     }
     (pos, rate)
@@ -199,6 +200,21 @@ impl Follower {
         law: FormationLaw,
         att: [f64; 3],
     ) -> Wrench {
+        self.update_sc(graph, i, team, law, att, att[2].sin_cos())
+    }
+
+    /// [`Follower::update`] with `(sin ψ, cos ψ)` of `att[2]` given (the
+    /// simulation already has them); the same numbers.
+    #[inline]
+    pub(crate) fn update_sc(
+        &mut self,
+        graph: &Digraph,
+        i: usize,
+        team: &[ChannelSample],
+        law: FormationLaw,
+        att: [f64; 3],
+        psi_sc: (f64, f64),
+    ) -> Wrench {
         let k = &self.gains;
         let (pos, rate) = consensus_sums(graph, i, team, law);
         let me = &team[i];
@@ -212,11 +228,16 @@ impl Follower {
         }
         // Eq. (32): τ_z = Σ ℓᵢⱼ(𝒦_ψ1 Δψ + 𝒦_ψ2 Δr).
         let tz = k.K_psi1 * pos[3] + k.K_psi2 * rate[3];
-        let (phi_d, theta_d) = tilt_from_acceleration(ux, uy, att[2], self.g, self.max_tilt);
+        let (phi_d, theta_d) = tilt_from_acceleration_sc(ux, uy, psi_sc, self.g, self.max_tilt);
         let l = &self.limits;
-        let tx = l.clamp_torque(0, self.roll.update(phi_d, att[0]));
+        let [u_phi, u_theta] = Iadrc::update_all(
+            [&mut self.roll, &mut self.pitch],
+            [phi_d, theta_d],
+            [att[0], att[1]],
+        );
+        let tx = l.clamp_torque(0, u_phi);
         self.roll.set_applied(tx);
-        let ty = l.clamp_torque(1, self.pitch.update(theta_d, att[1]));
+        let ty = l.clamp_torque(1, u_theta);
         self.pitch.set_applied(ty);
         Wrench {
             ft: l.clamp_thrust(ft),

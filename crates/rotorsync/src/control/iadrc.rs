@@ -255,6 +255,35 @@ impl Iadrc {
         self.control()
     }
 
+    /// [`Iadrc::update`] of several independent channels, bit-identical to
+    /// updating each in turn; the differentiators advance together (see
+    /// `Itd::advance_all`), which shortens the critical path of a cascade.
+    #[inline]
+    pub(crate) fn update_all<const N: usize>(
+        chs: [&mut Iadrc; N],
+        r_now: [f64; N],
+        y_now: [f64; N],
+    ) -> [f64; N] {
+        let mut out = [0.0; N];
+        if chs.iter().any(|c| c.fresh) {
+            for (k, c) in chs.into_iter().enumerate() {
+                out[k] = c.update(r_now[k], y_now[k]);
+            }
+            return out;
+        }
+        let mut chs = chs;
+        let r_prev = chs.each_ref().map(|c| c.r_prev);
+        let mut itds = chs.each_mut().map(|c| &mut c.itd);
+        Itd::advance_all(&mut itds, r_prev, r_now);
+        for (k, c) in chs.into_iter().enumerate() {
+            c.leso.advance(c.y_prev, y_now[k], c.u_applied);
+            c.r_prev = r_now[k];
+            c.y_prev = y_now[k];
+            out[k] = c.control();
+        }
+        out
+    }
+
     /// The control `U` from the current tracker and observer states, without
     /// advancing them; stored as the presumptive applied input. Call it right
     /// after [`Iadrc::reset`] to get the input for the first period.
@@ -391,6 +420,42 @@ mod tests {
         // u0 = f2(0 − 0.5) only, z3 = 0.
         let expected = c.params().nlpd.e2.eval(-0.5);
         assert_eq!(c.control(), expected);
+    }
+
+    #[test]
+    fn update_all_is_bit_identical_to_update() {
+        let params = [
+            IadrcParams::paper_altitude(),
+            IadrcParams::paper_roll(),
+            IadrcParams::paper_pitch(),
+            IadrcParams::paper_yaw(),
+        ];
+        let mut one = params.map(|p| Iadrc::new(&p, DT).unwrap());
+        for (k, c) in one.iter_mut().enumerate() {
+            c.reset(0.1 * k as f64, 0.0, 0.0);
+        }
+        let mut all = one.clone();
+        for n in 0..2000 {
+            let t = n as f64 * DT;
+            let r: [f64; 4] = std::array::from_fn(|k| (t * (k + 1) as f64).cos());
+            let y: [f64; 4] = std::array::from_fn(|k| 0.3 * (2.0 * t + k as f64).sin());
+            if n == 700 {
+                // A reset on one channel: the next update is a first sample
+                // there only (the mixed case).
+                one[2].reset(y[2], 0.5, r[2]);
+                all[2].reset(y[2], 0.5, r[2]);
+            }
+            let u_one: [f64; 4] = std::array::from_fn(|k| one[k].update(r[k], y[k]));
+            let u_all = Iadrc::update_all(all.each_mut(), r, y);
+            for k in 0..4 {
+                assert_eq!(u_one[k].to_bits(), u_all[k].to_bits(), "n {n} k {k}");
+                assert_eq!(one[k], all[k], "n {n} k {k}");
+                // Saturation fed back on some channels.
+                let applied = u_one[k].clamp(-0.05, 50.0);
+                one[k].set_applied(applied);
+                all[k].set_applied(applied);
+            }
+        }
     }
 
     #[test]

@@ -81,6 +81,26 @@ impl ItdParams {
     }
 }
 
+/// `tanh(x)` by the classic fdlibm algorithm through `expm1`, inlined (hot
+/// path: 4 calls per channel and control period). It is the algorithm of
+/// glibc's `tanh` and gives the same bits there; outside `2⁻⁵⁵ ≤ |x| < 22`
+/// (tiny, huge, NaN) it defers to [`f64::tanh`].
+#[inline]
+fn tanh(x: f64) -> f64 {
+    let ax = x.abs();
+    if ax.is_nan() || ax >= 22.0 || ax < f64::from_bits(0x3c80_0000_0000_0000) {
+        return x.tanh();
+    }
+    let z = if ax >= 1.0 {
+        let t = (2.0 * ax).exp_m1();
+        1.0 - 2.0 / (t + 2.0)
+    } else {
+        let t = (-2.0 * ax).exp_m1();
+        -t / (t + 2.0)
+    };
+    if x.is_sign_negative() { -z } else { z }
+}
+
 /// Second-order tracking differentiator of Eq. (20), advanced once per
 /// control period by classic RK4 with the reference linearly interpolated
 /// between consecutive samples.
@@ -132,7 +152,7 @@ impl Itd {
     #[inline]
     fn deriv(&self, r1: f64, r2: f64, reference: f64) -> (f64, f64) {
         let arg = self.c1 * r1 + self.cr * reference;
-        (r2, -self.r_sq * arg.tanh() - self.params.r * r2)
+        (r2, -self.r_sq * tanh(arg) - self.params.r * r2)
     }
 
     /// Advances one control period (hot path): the reference moves linearly
@@ -148,6 +168,47 @@ impl Itd {
         let (a4, b4) = self.deriv(x + h * a3, v + h * b3, r_now);
         self.r1 = x + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4);
         self.r2 = v + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4);
+    }
+
+    /// [`Itd::advance`] for several differentiators at once, bit-identical to
+    /// advancing each in turn: the RK4 stages are interleaved across the
+    /// channels so that their independent `tanh` chains overlap in the CPU
+    /// (one channel's four stages form a serial dependency chain).
+    #[inline]
+    pub(crate) fn advance_all<const N: usize>(
+        itds: &mut [&mut Itd; N],
+        r_prev: [f64; N],
+        r_now: [f64; N],
+    ) {
+        let mut x = [0.0; N];
+        let mut v = [0.0; N];
+        let mut r_mid = [0.0; N];
+        let mut a = [[0.0; N]; 4];
+        let mut b = [[0.0; N]; 4];
+        for k in 0..N {
+            (x[k], v[k]) = (itds[k].r1, itds[k].r2);
+            r_mid[k] = 0.5 * (r_prev[k] + r_now[k]);
+            (a[0][k], b[0][k]) = itds[k].deriv(x[k], v[k], r_prev[k]);
+        }
+        for k in 0..N {
+            let h = itds[k].dt;
+            (a[1][k], b[1][k]) =
+                itds[k].deriv(x[k] + 0.5 * h * a[0][k], v[k] + 0.5 * h * b[0][k], r_mid[k]);
+        }
+        for k in 0..N {
+            let h = itds[k].dt;
+            (a[2][k], b[2][k]) =
+                itds[k].deriv(x[k] + 0.5 * h * a[1][k], v[k] + 0.5 * h * b[1][k], r_mid[k]);
+        }
+        for k in 0..N {
+            let h = itds[k].dt;
+            (a[3][k], b[3][k]) = itds[k].deriv(x[k] + h * a[2][k], v[k] + h * b[2][k], r_now[k]);
+        }
+        for k in 0..N {
+            let h = itds[k].dt;
+            itds[k].r1 = x[k] + h / 6.0 * (a[0][k] + 2.0 * a[1][k] + 2.0 * a[2][k] + a[3][k]);
+            itds[k].r2 = v[k] + h / 6.0 * (b[0][k] + 2.0 * b[1][k] + 2.0 * b[2][k] + b[3][k]);
+        }
     }
 
     /// The tracked reference `r1`.
@@ -233,6 +294,66 @@ mod tests {
         assert!((itd.r1() - expected).abs() < 1e-6, "r1 = {}", itd.r1());
         // The failure: a 1 m step yields under 8 mm.
         assert!(itd.r1() < 0.008);
+    }
+
+    #[test]
+    fn inline_tanh_matches_std_closely() {
+        // Same algorithm as glibc's tanh (bit-identical there); elsewhere a
+        // correctly working tanh within an ulp or two of the platform's.
+        let mut worst: f64 = 0.0;
+        for i in -30_000..=30_000 {
+            let x = i as f64 * 1e-3 + 1e-7;
+            let (a, b) = (tanh(x), x.tanh());
+            worst = worst.max((a - b).abs() / b.abs().max(f64::MIN_POSITIVE));
+        }
+        assert!(worst <= 4.0 * f64::EPSILON, "relative difference {worst:e}");
+        for x in [
+            0.0,
+            -0.0,
+            1e-300,
+            -1e-20,
+            22.0,
+            -30.0,
+            f64::INFINITY,
+            -f64::INFINITY,
+        ] {
+            assert_eq!(tanh(x).to_bits(), x.tanh().to_bits(), "x = {x}");
+        }
+        assert!(tanh(f64::NAN).is_nan());
+    }
+
+    #[test]
+    fn advance_all_is_bit_identical_to_advance() {
+        let params = [
+            ItdParams::paper(),
+            ItdParams {
+                r: 40.0,
+                gamma: 0.5,
+                ..ItdParams::paper()
+            },
+            ItdParams {
+                form: ItdForm::Printed,
+                ..ItdParams::paper()
+            },
+        ];
+        let mut one = params.map(|p| Itd::new(p, DT).unwrap());
+        let mut all = one.clone();
+        let r = |k: usize, n: usize| {
+            let t = n as f64 * DT;
+            3.0 * (t * (k + 1) as f64).sin() + if n >= 500 { 2.0 } else { 0.0 }
+        };
+        for n in 0..3000 {
+            let r_prev = [r(0, n), r(1, n), r(2, n)];
+            let r_now = [r(0, n + 1), r(1, n + 1), r(2, n + 1)];
+            for k in 0..3 {
+                one[k].advance(r_prev[k], r_now[k]);
+            }
+            Itd::advance_all(&mut all.each_mut(), r_prev, r_now);
+            for k in 0..3 {
+                assert_eq!(one[k].r1().to_bits(), all[k].r1().to_bits(), "n {n} k {k}");
+                assert_eq!(one[k].r2().to_bits(), all[k].r2().to_bits(), "n {n} k {k}");
+            }
+        }
     }
 
     #[test]

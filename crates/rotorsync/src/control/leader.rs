@@ -3,7 +3,7 @@
 //! inverse of Eq. (2); inner IADRCs (Eqs. 18–22, Tables 3–5) fly altitude
 //! h = −z (thrust), φ, θ (torques) and ψ (torque).
 
-use super::{CommandLimits, Iadrc, IadrcParams, Nlpid, NlpidParams, tilt_from_acceleration};
+use super::{CommandLimits, Iadrc, IadrcParams, Nlpid, NlpidParams};
 use crate::model::Wrench;
 use crate::signal::Formula;
 use serde::{Deserialize, Serialize};
@@ -77,6 +77,28 @@ impl ReferenceSet {
             self.value[3].eval(t),
         ]
     }
+}
+
+/// [`super::tilt_from_acceleration`] with `(sin ψ, cos ψ)` given instead of
+/// ψ: the same arithmetic, bit for bit (a test compares the two), without the
+/// `sin_cos` the simulation has already computed for the state.
+#[inline]
+pub(crate) fn tilt_from_acceleration_sc(
+    ux: f64,
+    uy: f64,
+    (s, c): (f64, f64),
+    g: f64,
+    max_tilt: f64,
+) -> (f64, f64) {
+    let phi_d = ((uy * c - ux * s) / g)
+        .clamp(-1.0, 1.0)
+        .asin()
+        .clamp(-max_tilt, max_tilt);
+    let theta_d = (-(ux * c + uy * s) / (g * phi_d.cos()))
+        .clamp(-1.0, 1.0)
+        .asin()
+        .clamp(-max_tilt, max_tilt);
+    (phi_d, theta_d)
 }
 
 /// Configuration of the leader's controller (`kind = "leader"`), the paper's
@@ -186,25 +208,78 @@ impl Leader {
     /// `att = [φ, θ, ψ]`; returns the commanded thrust and torques.
     #[inline]
     pub fn update(&mut self, t: f64, ch: &super::ChannelSample, att: [f64; 3]) -> Wrench {
+        self.update_sc(t, ch, att, att[2].sin_cos())
+    }
+
+    /// [`Leader::update`] with `(sin ψ, cos ψ)` of `att[2]` given (the
+    /// simulation already has them); the same numbers.
+    #[inline]
+    pub(crate) fn update_sc(
+        &mut self,
+        t: f64,
+        ch: &super::ChannelSample,
+        att: [f64; 3],
+        psi_sc: (f64, f64),
+    ) -> Wrench {
         let r = self.refs.at(t);
         self.last_refs = r;
         let rd0 = self.refs.rate[0].eval(t);
         let rd1 = self.refs.rate[1].eval(t);
         let ux = self.x.update(self.dt, r[0] - ch.q[0], rd0 - ch.qd[0]);
         let uy = self.y.update(self.dt, r[1] - ch.q[1], rd1 - ch.qd[1]);
-        let (phi_d, theta_d) = tilt_from_acceleration(ux, uy, att[2], self.g, self.max_tilt);
+        let (phi_d, theta_d) = tilt_from_acceleration_sc(ux, uy, psi_sc, self.g, self.max_tilt);
         let l = &self.limits;
-        let ft = l.clamp_thrust(self.altitude.update(r[2], ch.q[2]));
+        // The four channels are independent: updated together (same numbers
+        // as one after the other, a shorter critical path).
+        let [u_h, u_phi, u_theta, u_psi] = Iadrc::update_all(
+            [
+                &mut self.altitude,
+                &mut self.roll,
+                &mut self.pitch,
+                &mut self.yaw,
+            ],
+            [r[2], phi_d, theta_d, r[3]],
+            [ch.q[2], att[0], att[1], att[2]],
+        );
+        let ft = l.clamp_thrust(u_h);
         self.altitude.set_applied(ft);
-        let tx = l.clamp_torque(0, self.roll.update(phi_d, att[0]));
+        let tx = l.clamp_torque(0, u_phi);
         self.roll.set_applied(tx);
-        let ty = l.clamp_torque(1, self.pitch.update(theta_d, att[1]));
+        let ty = l.clamp_torque(1, u_theta);
         self.pitch.set_applied(ty);
-        let tz = l.clamp_torque(2, self.yaw.update(r[3], att[2]));
+        let tz = l.clamp_torque(2, u_psi);
         self.yaw.set_applied(tz);
         Wrench {
             ft,
             tau: [tx, ty, tz],
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tilt_with_given_trig_is_bit_identical() {
+        // `tilt_from_acceleration_sc` must stay a copy of
+        // `control::tilt_from_acceleration`: same bits on a grid of inputs,
+        // saturated ones included.
+        let mut n = 0;
+        for i in -12..=12 {
+            for j in -12..=12 {
+                for k in -8..=8 {
+                    let (ux, uy, psi) = (0.9 * i as f64, 1.3 * j as f64, 0.41 * k as f64);
+                    for max_tilt in [f64::INFINITY, 0.35] {
+                        let a = super::super::tilt_from_acceleration(ux, uy, psi, 9.81, max_tilt);
+                        let b = tilt_from_acceleration_sc(ux, uy, psi.sin_cos(), 9.81, max_tilt);
+                        assert_eq!(a.0.to_bits(), b.0.to_bits(), "{ux} {uy} {psi}");
+                        assert_eq!(a.1.to_bits(), b.1.to_bits(), "{ux} {uy} {psi}");
+                        n += 1;
+                    }
+                }
+            }
+        }
+        assert_eq!(n, 25 * 25 * 17 * 2);
     }
 }

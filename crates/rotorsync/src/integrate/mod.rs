@@ -41,6 +41,21 @@ pub fn rk4_step<const N: usize>(
     h: f64,
 ) -> [f64; N] {
     let k1 = f(t, y);
+    rk4_step_from_k1(f, t, y, h, &k1)
+}
+
+/// [`rk4_step`] with its first stage `k1 = f(t, y)` already evaluated by the
+/// caller (e.g. with trigonometry shared with other work at the same state);
+/// bit-identical to `rk4_step` when `k1` is exactly `f(t, y)`.
+#[inline]
+pub fn rk4_step_from_k1<const N: usize>(
+    f: &mut impl FnMut(f64, &[f64; N]) -> [f64; N],
+    t: f64,
+    y: &[f64; N],
+    h: f64,
+    k1: &[f64; N],
+) -> [f64; N] {
+    let k1 = *k1;
     let k2 = f(t + 0.5 * h, &axpy(y, 0.5 * h, &k1));
     let k3 = f(t + 0.5 * h, &axpy(y, 0.5 * h, &k2));
     let k4 = f(t + h, &axpy(y, h, &k3));

@@ -189,6 +189,65 @@ impl PlantConstants {
     }
 }
 
+/// Sines and cosines of the Euler angles `φ, θ, ψ` of one state: computed
+/// once and shared by [`rigid_body_derivatives`] and [`inertial_velocity`]
+/// (the simulation evaluates both at the same state every step).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct EulerTrig {
+    sphi: f64,
+    cphi: f64,
+    sth: f64,
+    cth: f64,
+    spsi: f64,
+    cpsi: f64,
+}
+
+impl EulerTrig {
+    /// The trigonometry of the angles `s[3..6]` of a state.
+    #[inline]
+    pub(crate) fn of(s: &[f64]) -> Self {
+        let (sphi, cphi) = s[3].sin_cos();
+        let (sth, cth) = s[4].sin_cos();
+        let (spsi, cpsi) = s[5].sin_cos();
+        EulerTrig {
+            sphi,
+            cphi,
+            sth,
+            cth,
+            spsi,
+            cpsi,
+        }
+    }
+
+    /// `(sin ψ, cos ψ)`.
+    #[inline]
+    pub(crate) fn psi_sin_cos(&self) -> (f64, f64) {
+        (self.spsi, self.cpsi)
+    }
+
+    /// Inertial velocity `[ẋ ẏ ż]` = R_zyx · `[u v w]` (Eq. (1)(a)-(c)).
+    #[inline]
+    fn rotate(&self, u: f64, v: f64, w: f64) -> [f64; 3] {
+        let EulerTrig {
+            sphi,
+            cphi,
+            sth,
+            cth,
+            spsi,
+            cpsi,
+        } = *self;
+        [
+            cpsi * cth * u
+                + (cpsi * sphi * sth - cphi * spsi) * v
+                + (sphi * spsi + cphi * cpsi * sth) * w,
+            cth * spsi * u
+                + (cphi * cpsi + sphi * spsi * sth) * v
+                + (cphi * spsi * sth - cpsi * sphi) * w,
+            -sth * u + cth * sphi * v + cphi * cth * w,
+        ]
+    }
+}
+
 /// Eq. (1) / (A15): time derivative of the 12 rigid-body states
 /// `[x y z φ θ ψ u v w p q r]` under thrust/torques `w`, wind `wind` and, when
 /// `J_p > 0`, the gyroscopic moments of Eq. (A12) with the net rotor speed
@@ -203,19 +262,31 @@ pub fn rigid_body_derivatives(
     wind: &Wind,
     omega_r: f64,
 ) -> [f64; 12] {
-    let [_, _, _, phi, theta, psi, u, v, wv, p, q, r] = *s;
-    let (sphi, cphi) = phi.sin_cos();
-    let (sth, cth) = theta.sin_cos();
-    let (spsi, cpsi) = psi.sin_cos();
+    rigid_body_derivatives_trig(c, s, &EulerTrig::of(s), w, wind, omega_r)
+}
+
+/// [`rigid_body_derivatives`] with the trigonometry of `s` already computed
+/// (`trig` must be `EulerTrig::of(s)`; the result is then bit-identical).
+#[inline(always)]
+pub(crate) fn rigid_body_derivatives_trig(
+    c: &PlantConstants,
+    s: &[f64; 12],
+    trig: &EulerTrig,
+    w: &Wrench,
+    wind: &Wind,
+    omega_r: f64,
+) -> [f64; 12] {
+    let [_, _, _, _, _, _, u, v, wv, p, q, r] = *s;
+    let EulerTrig {
+        sphi,
+        cphi,
+        sth,
+        cth,
+        ..
+    } = *trig;
     let tth = sth / cth;
     // Eq. (1)(a)-(c), kinematics: inertial velocity = R_zyx · body velocity (A4, A7).
-    let xd = cpsi * cth * u
-        + (cpsi * sphi * sth - cphi * spsi) * v
-        + (sphi * spsi + cphi * cpsi * sth) * wv;
-    let yd = cth * spsi * u
-        + (cphi * cpsi + sphi * spsi * sth) * v
-        + (cphi * spsi * sth - cpsi * sphi) * wv;
-    let zd = -sth * u + cth * sphi * v + cphi * cth * wv;
+    let [xd, yd, zd] = trig.rotate(u, v, wv);
     // Translational dynamics, body frame.
     let ud = r * v - q * wv - c.g * sth + wind.force[0] * c.inv_m;
     let vd = -r * u + p * wv + c.g * sphi * cth + wind.force[1] * c.inv_m;
@@ -239,19 +310,13 @@ pub fn rigid_body_derivatives(
 /// Inertial velocity `[ẋ ẏ ż]` of a state (Eq. (1)(a)-(c)).
 #[inline]
 pub fn inertial_velocity(s: &[f64]) -> [f64; 3] {
-    let (phi, theta, psi, u, v, w) = (s[3], s[4], s[5], s[6], s[7], s[8]);
-    let (sphi, cphi) = phi.sin_cos();
-    let (sth, cth) = theta.sin_cos();
-    let (spsi, cpsi) = psi.sin_cos();
-    [
-        cpsi * cth * u
-            + (cpsi * sphi * sth - cphi * spsi) * v
-            + (sphi * spsi + cphi * cpsi * sth) * w,
-        cth * spsi * u
-            + (cphi * cpsi + sphi * spsi * sth) * v
-            + (cphi * spsi * sth - cpsi * sphi) * w,
-        -sth * u + cth * sphi * v + cphi * cth * w,
-    ]
+    inertial_velocity_trig(s, &EulerTrig::of(s))
+}
+
+/// [`inertial_velocity`] with `trig = EulerTrig::of(s)` already computed.
+#[inline]
+pub(crate) fn inertial_velocity_trig(s: &[f64], trig: &EulerTrig) -> [f64; 3] {
+    trig.rotate(s[6], s[7], s[8])
 }
 
 /// Euler-angle rates `[φ̇ θ̇ ψ̇]` of a state (Eq. (1)(d)-(f)).

@@ -12,13 +12,13 @@ pub use trace::{AGENT_COLUMNS, Trace};
 
 use crate::control::{ChannelSample, Follower, Leader};
 use crate::formation::HeadingTracker;
-use crate::integrate::{IntegratorKind, dopri5_integrate, rk4_step};
+use crate::integrate::{IntegratorKind, dopri5_integrate, rk4_step, rk4_step_from_k1};
 use crate::metrics::{Metrics, MetricsAccumulator};
 use crate::model::rotor::{mix, net_speed, speeds_from_squares, unmix};
 use crate::model::wind::wind_at;
 use crate::model::{
-    AgentState, PlantConstants, STATE_NAMES, Wrench, euler_rates, inertial_velocity,
-    rigid_body_derivatives,
+    AgentState, EulerTrig, PlantConstants, STATE_NAMES, Wrench, euler_rates,
+    inertial_velocity_trig, rigid_body_derivatives, rigid_body_derivatives_trig,
 };
 use crate::scenario::{ControllerSpec, Role, Scenario};
 use serde::Serialize;
@@ -81,6 +81,11 @@ struct AgentRt {
     ctrl: Ctrl,
     role: Role,
     h_adapt: f64,
+    /// Trigonometry of the current `state` (computed by the snapshot, reused
+    /// by the first RK4 stage); `None` once the state has moved on.
+    trig: Option<EulerTrig>,
+    /// The formation offsets are identically zero (ρ = 0 without evaluating them).
+    zero_offsets: bool,
 }
 
 /// A simulation built from a validated scenario.
@@ -97,9 +102,26 @@ pub struct Simulation<'s> {
     trace: Option<Trace>,
 }
 
+/// Whether a state passes every check of `Simulation::check` (the usual
+/// outcome, tested in one pass without branches; the detailed checks then
+/// only run on a failure).
 #[inline]
-fn channel_sample(s: &AgentState) -> ChannelSample {
-    let v = inertial_velocity(s);
+fn within_bounds(s: &AgentState, b: &crate::scenario::Bounds) -> bool {
+    let mut ok = s[4].abs() <= b.max_tilt;
+    for x in &s[..12] {
+        ok &= x.is_finite();
+    }
+    for k in 0..3 {
+        ok &= (s[k].abs() <= b.max_position)
+            & (s[6 + k].abs() <= b.max_speed)
+            & (s[9 + k].abs() <= b.max_rate);
+    }
+    ok
+}
+
+#[inline]
+fn channel_sample(s: &AgentState, trig: &EulerTrig) -> ChannelSample {
+    let v = inertial_velocity_trig(s, trig);
     ChannelSample {
         q: [s[0], s[1], -s[2], s[5]],
         qd: [v[0], v[1], -v[2], s[11]],
@@ -140,6 +162,8 @@ impl<'s> Simulation<'s> {
                 ctrl,
                 role: a.role,
                 h_adapt: sc.sim.dt,
+                trig: None,
+                zero_offsets: a.offsets.is_zero(),
             });
         }
         let ids: Vec<String> = sc.agents.iter().map(|a| a.id.clone()).collect();
@@ -201,8 +225,9 @@ impl<'s> Simulation<'s> {
 
     /// Fills the team snapshot at time t: channels and formation offsets.
     fn snapshot(&mut self, t: f64) {
-        for (i, a) in self.agents.iter().enumerate() {
-            self.team[i] = channel_sample(&a.state);
+        for (i, a) in self.agents.iter_mut().enumerate() {
+            let trig = *a.trig.get_or_insert_with(|| EulerTrig::of(&a.state));
+            self.team[i] = channel_sample(&a.state, &trig);
         }
         let heading = match self.sc.leader {
             Some(l) => {
@@ -213,7 +238,11 @@ impl<'s> Simulation<'s> {
             None => 0.0,
         };
         for (i, a) in self.sc.agents.iter().enumerate() {
-            self.team[i].rho = a.offsets.eval(t, heading);
+            self.team[i].rho = if self.agents[i].zero_offsets {
+                [0.0; 4]
+            } else {
+                a.offsets.eval(t, heading)
+            };
         }
     }
 
@@ -229,6 +258,10 @@ impl<'s> Simulation<'s> {
         for i in 0..self.agents.len() {
             let a = &mut self.agents[i];
             let att = [a.state[3], a.state[4], a.state[5]];
+            // (sin ψ, cos ψ) from the snapshot just taken.
+            let psi_sc = a
+                .trig
+                .map_or_else(|| a.state[5].sin_cos(), |tr| tr.psi_sin_cos());
             let mut rotor_cmd: Option<[f64; 4]> = None;
             let demand = match &mut a.ctrl {
                 Ctrl::None => Wrench::default(),
@@ -252,15 +285,14 @@ impl<'s> Simulation<'s> {
                         }
                     }
                 }
-                Ctrl::Leader(l) => l.update(t, &self.team[i], att),
+                Ctrl::Leader(l) => l.update_sc(t, &self.team[i], att, psi_sc),
                 Ctrl::Follower(f) => {
-                    let w = f.update(&graphs[self.graph_idx].1, i, &self.team, law, att);
+                    let g = &graphs[self.graph_idx].1;
+                    let w = f.update_sc(g, i, &self.team, law, att, psi_sc);
                     if let Some(l) = leader {
                         let (me, lt) = (&self.team[i], &self.team[l]);
-                        let mut target = [0.0; 4];
-                        for c in 0..4 {
-                            target[c] = lt.q[c] - lt.rho[c] + me.rho[c];
-                        }
+                        let target: [f64; 4] =
+                            std::array::from_fn(|c| lt.q[c] - lt.rho[c] + me.rho[c]);
                         f.set_target(target);
                     }
                     w
@@ -322,10 +354,11 @@ impl<'s> Simulation<'s> {
             })
         };
         let _ = prev;
-        for k in 0..12 {
-            if !s[k].is_finite() {
-                return fail(k, "not finite (NaN or Inf)".into());
-            }
+        if within_bounds(s, b) {
+            return None;
+        }
+        if let Some(k) = s[..12].iter().position(|x| !x.is_finite()) {
+            return fail(k, "not finite (NaN or Inf)".into());
         }
         for k in 0..3 {
             if s[k].abs() > b.max_position {
@@ -358,12 +391,47 @@ impl<'s> Simulation<'s> {
         for i in 0..self.agents.len() {
             let ds = &self.sc.agents[i].disturbances;
             let a = &mut self.agents[i];
+            if kind == IntegratorKind::Rk4 && a.vehicle.motor_tau.is_none() {
+                // Fast path, same numbers as the general closure below: the
+                // rotor states have zero derivative (held at the command), so
+                // only the 12 rigid-body states are integrated, and the first
+                // stage reuses the snapshot's trigonometry.
+                let trig = a.trig.take().unwrap_or_else(|| EulerTrig::of(&a.state));
+                let (plant, applied) = (&a.plant, &a.applied);
+                let omega_r = net_speed(&a.omega_cmd);
+                let mut body = [0.0; 12];
+                body.copy_from_slice(&a.state[..12]);
+                let k1 = rigid_body_derivatives_trig(
+                    plant,
+                    &body,
+                    &trig,
+                    applied,
+                    &wind_at(ds, t),
+                    omega_r,
+                );
+                let mut f = |tt: f64, y: &[f64; 12]| -> [f64; 12] {
+                    rigid_body_derivatives(plant, y, applied, &wind_at(ds, tt), omega_r)
+                };
+                let next = rk4_step_from_k1(&mut f, t, &body, dt, &k1);
+                a.state[..12].copy_from_slice(&next);
+                if !within_bounds(&a.state, &self.sc.sim.bounds)
+                    && let Some(fail) = self.check(i, t + dt, &self.agents[i].state)
+                {
+                    self.agents[i].state[..12].copy_from_slice(&body);
+                    return Some(Failure { t, ..fail });
+                }
+                for x in &mut self.agents[i].state[12..16] {
+                    *x += 0.0; // as RK4 of a zero derivative does to −0.0
+                }
+                continue;
+            }
             let prev = a.state;
             let plant = a.plant;
             let applied = a.applied;
             let cmd = a.omega_cmd;
             let vehicle = &a.vehicle;
             let lag = vehicle.motor_tau;
+            a.trig = None;
             let mut f = |tt: f64, y: &AgentState| -> AgentState {
                 let wind = wind_at(ds, tt);
                 let mut body = [0.0; 12];
@@ -422,16 +490,21 @@ impl<'s> Simulation<'s> {
         let s = &self.sc.sim;
         let (dt, steps, ce, re) = (s.dt, s.steps, s.control_every, s.record_every);
         let mut failure = None;
+        // (The integer divisions of the two modulos cost more than a branch.)
+        let recording = self.trace.is_some();
         while self.step < steps {
             let t = self.step as f64 * dt;
-            if self.step % ce == 0 {
+            if ce == 1 || self.step.is_multiple_of(ce) {
                 self.control(t);
             }
-            if self.step % re == 0 {
+            if recording && self.step.is_multiple_of(re) {
                 self.record(t);
             }
             if let Some(f) = self.integrate(t) {
-                self.record(t);
+                // Keep the last good state in the trace (once).
+                if !self.step.is_multiple_of(re) {
+                    self.record(t);
+                }
                 failure = Some(f);
                 break;
             }
@@ -441,9 +514,9 @@ impl<'s> Simulation<'s> {
         if failure.is_none() {
             self.snapshot(t_end);
             self.metrics.sample(t_end, &self.team);
-            if self.step % re == 0 {
-                self.record(t_end);
-            }
+            // The final state is always the last row, also when t_final is
+            // not a multiple of record_every.
+            self.record(t_end);
         }
         Outcome {
             steps: self.step,

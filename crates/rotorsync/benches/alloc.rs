@@ -1,0 +1,117 @@
+//! Checks that the stepping loop allocates nothing per step, with a counting
+//! global allocator: `Simulation::run` over T and over 2T seconds of the same
+//! scenario must make the same number of allocations (what `run` allocates
+//! once, e.g. the metrics report, does not depend on the length of the run).
+//! Both with and without trace recording (the trace buffer is sized at
+//! construction).
+//!
+//! ```text
+//! CARGO_TARGET_DIR=/work/target-perf cargo bench -p rotorsync --bench alloc
+//! ```
+//!
+//! A plain `harness = false` program: it prints the counts and exits with an
+//! error when a run allocates per step.
+
+use rotorsync::{Scenario, Simulation};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+struct Counting;
+
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+static BYTES: AtomicUsize = AtomicUsize::new(0);
+
+// SAFETY: forwards to the system allocator, only counting calls.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        BYTES.fetch_add(layout.size(), Ordering::Relaxed);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        BYTES.fetch_add(new_size, Ordering::Relaxed);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Allocations (count, bytes) made by `run()` alone, and the steps run.
+fn count_run(sc: &Scenario, record: bool) -> (usize, usize, usize) {
+    let mut sim = Simulation::new(sc, record).expect("simulation builds");
+    let (a0, b0) = (ALLOCS.load(Ordering::SeqCst), BYTES.load(Ordering::SeqCst));
+    let out = sim.run();
+    let (a1, b1) = (ALLOCS.load(Ordering::SeqCst), BYTES.load(Ordering::SeqCst));
+    assert!(out.failure.is_none(), "{:?}", out.failure);
+    (a1 - a0, b1 - b0, out.steps)
+}
+
+fn with_t_final(text: &str, t_final: f64) -> String {
+    let mut out = String::new();
+    for line in text.lines() {
+        if line.trim_start().starts_with("t_final") {
+            out += &format!("t_final = {t_final}\n");
+        } else {
+            out += line;
+            out.push('\n');
+        }
+    }
+    out
+}
+
+fn main() {
+    // `cargo bench` passes `--bench`; `cargo test --benches` runs it too.
+    let cases: [(&str, &str); 6] = [
+        (
+            "hover",
+            include_str!("../../../scenarios/examples/hover.toml"),
+        ),
+        (
+            "wind_gust",
+            include_str!("../../../scenarios/examples/wind_gust.toml"),
+        ),
+        (
+            "leader_step",
+            include_str!("../../../scenarios/examples/leader_step.toml"),
+        ),
+        (
+            "consensus",
+            include_str!("../../../scenarios/paper/consensus.toml"),
+        ),
+        (
+            "switching",
+            include_str!("../../../scenarios/paper/switching.toml"),
+        ),
+        ("helix", include_str!("../../../scenarios/paper/helix.toml")),
+    ];
+    let mut bad = Vec::new();
+    for (name, text) in cases {
+        for record in [false, true] {
+            let short = Scenario::from_toml_str(&with_t_final(text, 2.0), name).unwrap();
+            let long = Scenario::from_toml_str(&with_t_final(text, 4.0), name).unwrap();
+            let (n1, b1, s1) = count_run(&short, record);
+            let (n2, b2, s2) = count_run(&long, record);
+            let ok = n1 == n2;
+            println!(
+                "{name:12} record={record:5}: {s1:5} steps -> {n1} allocs ({b1} B), \
+                 {s2:5} steps -> {n2} allocs ({b2} B) {}",
+                if ok { "ok" } else { "ALLOCATES PER STEP" }
+            );
+            if !ok {
+                bad.push(format!("{name} (record={record})"));
+            }
+        }
+    }
+    if !bad.is_empty() {
+        eprintln!("per-step allocations in: {}", bad.join(", "));
+        std::process::exit(1);
+    }
+}

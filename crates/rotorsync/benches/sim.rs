@@ -1,0 +1,124 @@
+//! Throughput of the stepping loop, in agent-steps per second
+//! (`Throughput::Elements(steps × agents)`), for the speed targets of
+//! issues 2–4 (see `docs/performance.md`):
+//!
+//! * `open_loop_hover_1`: one agent, open-loop hover, RK4 (target ≥ 3 M/s);
+//! * `leader_step_1`: the leader's NLPID/IADRC cascade on a step scenario
+//!   like `scenarios/examples/leader_step.toml` (target ≥ 1.5 M/s);
+//! * `consensus_3`: `scenarios/paper/consensus.toml`, leader + two followers
+//!   (target ≥ 1.5 M/s);
+//! * `chain_12`: a leader and eleven followers on a directed chain graph;
+//! * `tuning_eval_3`: one GA evaluation, `scenarios/paper/tuning.toml`
+//!   (10 s of the 3-agent tuning case).
+//!
+//! Every scenario is built from TOML text with `Scenario::from_toml_str` and
+//! timed as `Simulation::new(&sc, false)` + `run()` (no trace).
+//!
+//! ```text
+//! CARGO_TARGET_DIR=/work/target-perf cargo bench -p rotorsync --bench sim
+//! ```
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use rotorsync::{Scenario, Simulation};
+use std::hint::black_box;
+use std::time::Duration;
+
+/// Open loop: hover thrust f_t = m·g held for 10 s.
+const HOVER: &str = r#"
+name = "bench_hover"
+[sim]
+dt = 0.001
+t_final = 10.0
+[[agents]]
+id = "Q"
+initial = { altitude = 1.0 }
+[agents.controller]
+kind = "open_loop"
+schedule = [[0.0, 9.45684, 0.0, 0.0, 0.0]]
+"#;
+
+/// The leader's cascade: altitude, x and yaw steps (as
+/// `scenarios/examples/leader_step.toml`).
+const LEADER_STEP: &str = r#"
+name = "bench_leader_step"
+[sim]
+dt = 0.001
+t_final = 20.0
+[[agents]]
+id = "L"
+[agents.controller]
+kind = "leader"
+[agents.controller.references]
+altitude = "u(t)"
+x = "u(t-5)"
+psi = "0.785398*u(t-12)"
+"#;
+
+const CONSENSUS: &str = include_str!("../../../scenarios/paper/consensus.toml");
+const TUNING: &str = include_str!("../../../scenarios/paper/tuning.toml");
+
+/// A leader and `n - 1` followers on the chain L → F1 → F2 → … (10 s).
+fn chain_toml(n: usize) -> String {
+    let mut s = String::from(
+        "name = \"bench_chain\"\n[sim]\ndt = 0.001\nt_final = 10.0\n\n\
+         [[agents]]\nid = \"L\"\ninitial = { altitude = 1.0 }\n\
+         [agents.controller]\nkind = \"leader\"\n\
+         [agents.controller.references]\naltitude = \"1 + 0.5*u(t-1)\"\nx = \"0.5*u(t-2)\"\n",
+    );
+    for k in 1..n {
+        let (x, y) = ((k as f64 * 0.7).cos() * 0.5, (k as f64 * 0.7).sin() * 0.5);
+        s += &format!(
+            "\n[[agents]]\nid = \"F{k}\"\ninitial = {{ x = {x}, y = {y}, altitude = 1.0 }}\n\
+             [agents.controller]\nkind = \"follower\"\n"
+        );
+    }
+    s += "\n[graph]\nedges = [\n";
+    for k in 1..n {
+        let from = if k == 1 {
+            "L".to_string()
+        } else {
+            format!("F{}", k - 1)
+        };
+        s += &format!("  {{ from = \"{from}\", to = \"F{k}\" }},\n");
+    }
+    s += "]\n";
+    s
+}
+
+fn scenario(text: &str, name: &str) -> Scenario {
+    Scenario::from_toml_str(text, name).unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+fn bench_scenario(c: &mut Criterion, name: &str, sc: &Scenario) {
+    // One checked run first: the benchmark must time a run that completes.
+    let out = Simulation::new(sc, false).unwrap().run();
+    assert!(out.failure.is_none(), "{name}: {:?}", out.failure);
+    let agent_steps = (sc.sim.steps * sc.agents.len()) as u64;
+    let mut g = c.benchmark_group("sim");
+    g.throughput(Throughput::Elements(agent_steps));
+    g.bench_function(name, |b| {
+        b.iter(|| {
+            let mut sim = Simulation::new(black_box(sc), false).unwrap();
+            black_box(sim.run().steps)
+        })
+    });
+    g.finish();
+}
+
+fn benches(c: &mut Criterion) {
+    bench_scenario(c, "open_loop_hover_1", &scenario(HOVER, "hover"));
+    bench_scenario(c, "leader_step_1", &scenario(LEADER_STEP, "leader_step"));
+    bench_scenario(c, "consensus_3", &scenario(CONSENSUS, "consensus"));
+    bench_scenario(c, "chain_12", &scenario(&chain_toml(12), "chain"));
+    bench_scenario(c, "tuning_eval_3", &scenario(TUNING, "tuning"));
+}
+
+criterion_group! {
+    name = sim;
+    config = Criterion::default()
+        .sample_size(20)
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(4));
+    targets = benches
+}
+criterion_main!(sim);
