@@ -9,7 +9,11 @@
 //!   (target ≥ 1.5 M/s);
 //! * `chain_12`: a leader and eleven followers on a directed chain graph;
 //! * `tuning_eval_3`: one GA evaluation, `scenarios/paper/tuning.toml`
-//!   (10 s of the 3-agent tuning case).
+//!   (10 s of the 3-agent tuning case);
+//! * `plain_rk4_eq1_1`: for calibration, a bare RK4 loop of Eq. (1) with a
+//!   constant input and no simulation around it (issue 2 quotes about 4 M
+//!   steps/s for it on this machine): a figure well below that means the
+//!   machine is loaded and every other figure is low by about as much.
 //!
 //! Every scenario is built from TOML text with `Scenario::from_toml_str` and
 //! timed as `Simulation::new(&sc, false)` + `run()` (no trace).
@@ -19,6 +23,8 @@
 //! ```
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use rotorsync::integrate::rk4_step;
+use rotorsync::model::{PlantConstants, Vehicle, Wind, Wrench, rigid_body_derivatives};
 use rotorsync::{Scenario, Simulation};
 use std::hint::black_box;
 use std::time::Duration;
@@ -105,7 +111,36 @@ fn bench_scenario(c: &mut Criterion, name: &str, sc: &Scenario) {
     g.finish();
 }
 
+/// The calibration loop: 10 000 RK4 steps of Eq. (1) alone, slightly tilted.
+fn bench_plain_rk4(c: &mut Criterion) {
+    const STEPS: usize = 10_000;
+    let v = Vehicle::paper();
+    let plant = PlantConstants::new(&v);
+    let w = Wrench {
+        ft: 1.001 * v.m * v.g,
+        tau: [1e-5, -2e-5, 3e-6],
+    };
+    let mut g = c.benchmark_group("sim");
+    g.throughput(Throughput::Elements(STEPS as u64));
+    g.bench_function("plain_rk4_eq1_1", |b| {
+        b.iter(|| {
+            let mut y = [0.0; 12];
+            (y[3], y[4], y[5]) = (0.05, -0.03, 0.2);
+            let w = black_box(w);
+            let mut f = |_t: f64, s: &[f64; 12]| {
+                rigid_body_derivatives(&plant, s, &w, &Wind::default(), 0.0)
+            };
+            for k in 0..STEPS {
+                y = rk4_step(&mut f, k as f64 * 1e-3, &y, 1e-3);
+            }
+            black_box(y)
+        })
+    });
+    g.finish();
+}
+
 fn benches(c: &mut Criterion) {
+    bench_plain_rk4(c);
     bench_scenario(c, "open_loop_hover_1", &scenario(HOVER, "hover"));
     bench_scenario(c, "leader_step_1", &scenario(LEADER_STEP, "leader_step"));
     bench_scenario(c, "consensus_3", &scenario(CONSENSUS, "consensus"));
