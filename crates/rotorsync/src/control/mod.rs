@@ -78,16 +78,7 @@ impl CommandLimits {
 /// Arguments of asin are clamped to [−1, 1]; `max_tilt` [rad] clamps the result.
 #[inline]
 pub fn tilt_from_acceleration(ux: f64, uy: f64, psi: f64, g: f64, max_tilt: f64) -> (f64, f64) {
-    let (s, c) = psi.sin_cos();
-    let phi_d = ((uy * c - ux * s) / g)
-        .clamp(-1.0, 1.0)
-        .asin()
-        .clamp(-max_tilt, max_tilt);
-    let theta_d = (-(ux * c + uy * s) / (g * phi_d.cos()))
-        .clamp(-1.0, 1.0)
-        .asin()
-        .clamp(-max_tilt, max_tilt);
-    (phi_d, theta_d)
+    leader::tilt_from_acceleration_sc(ux, uy, psi.sin_cos(), g, max_tilt)
 }
 
 /// One agent's view of the team at a control instant, per channel
