@@ -16,6 +16,7 @@ pub mod control;
 pub mod formation;
 pub mod graph;
 pub mod integrate;
+pub mod math;
 pub mod metrics;
 pub mod model;
 pub mod scenario;

@@ -200,7 +200,7 @@ impl Follower {
         law: FormationLaw,
         att: [f64; 3],
     ) -> Wrench {
-        self.update_sc(graph, i, team, law, att, att[2].sin_cos())
+        self.update_sc(graph, i, team, law, att, crate::math::sin_cos(att[2]))
     }
 
     /// [`Follower::update`] with `(sin ψ, cos ψ)` of `att[2]` given (the

@@ -81,26 +81,6 @@ impl ItdParams {
     }
 }
 
-/// `tanh(x)` by the classic fdlibm algorithm through `expm1`, inlined (hot
-/// path: 4 calls per channel and control period). It is the algorithm of
-/// glibc's `tanh` and gives the same bits there; outside `2⁻⁵⁵ ≤ |x| < 22`
-/// (tiny, huge, NaN) it defers to [`f64::tanh`].
-#[inline]
-fn tanh(x: f64) -> f64 {
-    let ax = x.abs();
-    if ax.is_nan() || ax >= 22.0 || ax < f64::from_bits(0x3c80_0000_0000_0000) {
-        return x.tanh();
-    }
-    let z = if ax >= 1.0 {
-        let t = (2.0 * ax).exp_m1();
-        1.0 - 2.0 / (t + 2.0)
-    } else {
-        let t = (-2.0 * ax).exp_m1();
-        -t / (t + 2.0)
-    };
-    if x.is_sign_negative() { -z } else { z }
-}
-
 /// Second-order tracking differentiator of Eq. (20), advanced once per
 /// control period by classic RK4 with the reference linearly interpolated
 /// between consecutive samples.
@@ -152,7 +132,7 @@ impl Itd {
     #[inline]
     fn deriv(&self, r1: f64, r2: f64, reference: f64) -> (f64, f64) {
         let arg = self.c1 * r1 + self.cr * reference;
-        (r2, -self.r_sq * tanh(arg) - self.params.r * r2)
+        (r2, -self.r_sq * crate::math::tanh(arg) - self.params.r * r2)
     }
 
     /// Advances one control period (hot path): the reference moves linearly
@@ -294,32 +274,6 @@ mod tests {
         assert!((itd.r1() - expected).abs() < 1e-6, "r1 = {}", itd.r1());
         // The failure: a 1 m step yields under 8 mm.
         assert!(itd.r1() < 0.008);
-    }
-
-    #[test]
-    fn inline_tanh_matches_std_closely() {
-        // Same algorithm as glibc's tanh (bit-identical there); elsewhere a
-        // correctly working tanh within an ulp or two of the platform's.
-        let mut worst: f64 = 0.0;
-        for i in -30_000..=30_000 {
-            let x = i as f64 * 1e-3 + 1e-7;
-            let (a, b) = (tanh(x), x.tanh());
-            worst = worst.max((a - b).abs() / b.abs().max(f64::MIN_POSITIVE));
-        }
-        assert!(worst <= 4.0 * f64::EPSILON, "relative difference {worst:e}");
-        for x in [
-            0.0,
-            -0.0,
-            1e-300,
-            -1e-20,
-            22.0,
-            -30.0,
-            f64::INFINITY,
-            -f64::INFINITY,
-        ] {
-            assert_eq!(tanh(x).to_bits(), x.tanh().to_bits(), "x = {x}");
-        }
-        assert!(tanh(f64::NAN).is_nan());
     }
 
     #[test]

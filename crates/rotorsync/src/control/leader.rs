@@ -208,7 +208,7 @@ impl Leader {
     /// `att = [φ, θ, ψ]`; returns the commanded thrust and torques.
     #[inline]
     pub fn update(&mut self, t: f64, ch: &super::ChannelSample, att: [f64; 3]) -> Wrench {
-        self.update_sc(t, ch, att, att[2].sin_cos())
+        self.update_sc(t, ch, att, crate::math::sin_cos(att[2]))
     }
 
     /// [`Leader::update`] with `(sin ψ, cos ψ)` of `att[2]` given (the
@@ -272,7 +272,13 @@ mod tests {
                     let (ux, uy, psi) = (0.9 * i as f64, 1.3 * j as f64, 0.41 * k as f64);
                     for max_tilt in [f64::INFINITY, 0.35] {
                         let a = super::super::tilt_from_acceleration(ux, uy, psi, 9.81, max_tilt);
-                        let b = tilt_from_acceleration_sc(ux, uy, psi.sin_cos(), 9.81, max_tilt);
+                        let b = tilt_from_acceleration_sc(
+                            ux,
+                            uy,
+                            crate::math::sin_cos(psi),
+                            9.81,
+                            max_tilt,
+                        );
                         assert_eq!(a.0.to_bits(), b.0.to_bits(), "{ux} {uy} {psi}");
                         assert_eq!(a.1.to_bits(), b.1.to_bits(), "{ux} {uy} {psi}");
                         n += 1;

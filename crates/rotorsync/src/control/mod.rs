@@ -78,7 +78,7 @@ impl CommandLimits {
 /// Arguments of asin are clamped to [−1, 1]; `max_tilt` [rad] clamps the result.
 #[inline]
 pub fn tilt_from_acceleration(ux: f64, uy: f64, psi: f64, g: f64, max_tilt: f64) -> (f64, f64) {
-    leader::tilt_from_acceleration_sc(ux, uy, psi.sin_cos(), g, max_tilt)
+    leader::tilt_from_acceleration_sc(ux, uy, crate::math::sin_cos(psi), g, max_tilt)
 }
 
 /// One agent's view of the team at a control instant, per channel

@@ -206,9 +206,9 @@ impl EulerTrig {
     /// The trigonometry of the angles `s[3..6]` of a state.
     #[inline]
     pub(crate) fn of(s: &[f64]) -> Self {
-        let (sphi, cphi) = s[3].sin_cos();
-        let (sth, cth) = s[4].sin_cos();
-        let (spsi, cpsi) = s[5].sin_cos();
+        let (sphi, cphi) = crate::math::sin_cos(s[3]);
+        let (sth, cth) = crate::math::sin_cos(s[4]);
+        let (spsi, cpsi) = crate::math::sin_cos(s[5]);
         EulerTrig {
             sphi,
             cphi,
@@ -323,8 +323,8 @@ pub(crate) fn inertial_velocity_trig(s: &[f64], trig: &EulerTrig) -> [f64; 3] {
 #[inline]
 pub fn euler_rates(s: &[f64]) -> [f64; 3] {
     let (phi, theta, p, q, r) = (s[3], s[4], s[9], s[10], s[11]);
-    let (sphi, cphi) = phi.sin_cos();
-    let (sth, cth) = theta.sin_cos();
+    let (sphi, cphi) = crate::math::sin_cos(phi);
+    let (sth, cth) = crate::math::sin_cos(theta);
     [
         p + sphi * sth / cth * q + cphi * sth / cth * r,
         cphi * q - sphi * r,

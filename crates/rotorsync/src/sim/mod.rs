@@ -261,7 +261,7 @@ impl<'s> Simulation<'s> {
             // (sin ψ, cos ψ) from the snapshot just taken.
             let psi_sc = a
                 .trig
-                .map_or_else(|| a.state[5].sin_cos(), |tr| tr.psi_sin_cos());
+                .map_or_else(|| crate::math::sin_cos(a.state[5]), |tr| tr.psi_sin_cos());
             let mut rotor_cmd: Option<[f64; 4]> = None;
             let demand = match &mut a.ctrl {
                 Ctrl::None => Wrench::default(),
