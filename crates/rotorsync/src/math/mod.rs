@@ -35,8 +35,9 @@
 // Cephes); they round to the same doubles.
 #[allow(clippy::excessive_precision)]
 mod fast {
-    /// `2^(j/32)`, `j = 0..32`, rounded to nearest (from a 60-digit
-    /// computation; the test `exp_table_is_correctly_rounded` checks them).
+    /// `2^(j/32)`, `j = 0..32`, rounded to nearest from a 60-digit
+    /// computation (the test `exp_table_is_correctly_rounded` compares them
+    /// with `f64::exp2` and checks the size of the tails below).
     pub(super) const EXP_HI: [u64; 32] = [
         0x3ff0000000000000,
         0x3ff059b0d3158574,
