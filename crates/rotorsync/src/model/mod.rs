@@ -225,6 +225,18 @@ impl EulerTrig {
         (self.spsi, self.cpsi)
     }
 
+    /// Euler-angle rates `[φ̇ θ̇ ψ̇]` from the body rates `p, q, r`
+    /// (Eq. (1)(d)-(f), A6).
+    #[inline(always)]
+    fn euler_rates(&self, p: f64, q: f64, r: f64) -> [f64; 3] {
+        let tth = self.sth / self.cth;
+        [
+            p + self.sphi * tth * q + self.cphi * tth * r,
+            self.cphi * q - self.sphi * r,
+            (self.sphi * q + self.cphi * r) / self.cth,
+        ]
+    }
+
     /// Inertial velocity `[ẋ ẏ ż]` = R_zyx · `[u v w]` (Eq. (1)(a)-(c)).
     #[inline]
     fn rotate(&self, u: f64, v: f64, w: f64) -> [f64; 3] {
@@ -284,7 +296,6 @@ pub(crate) fn rigid_body_derivatives_trig(
         cth,
         ..
     } = *trig;
-    let tth = sth / cth;
     // Eq. (1)(a)-(c), kinematics: inertial velocity = R_zyx · body velocity (A4, A7).
     let [xd, yd, zd] = trig.rotate(u, v, wv);
     // Translational dynamics, body frame.
@@ -292,9 +303,7 @@ pub(crate) fn rigid_body_derivatives_trig(
     let vd = -r * u + p * wv + c.g * sphi * cth + wind.force[1] * c.inv_m;
     let wd = q * u - p * v + c.g * cth * cphi + (wind.force[2] - w.ft) * c.inv_m;
     // Eq. (1)(d)-(f), Euler-angle kinematics (A6).
-    let phid = p + sphi * tth * q + cphi * tth * r;
-    let thetad = cphi * q - sphi * r;
-    let psid = (sphi * q + cphi * r) / cth;
+    let [phid, thetad, psid] = trig.euler_rates(p, q, r);
     // Rotational dynamics; m_B = τ + τ_w − m_g (A11) with m_g = J_p (q, −p, 0) Ω_r (A12).
     let (gx, gy) = if c.jp > 0.0 {
         (c.jp * q * omega_r, -c.jp * p * omega_r)
@@ -322,14 +331,7 @@ pub(crate) fn inertial_velocity_trig(s: &[f64], trig: &EulerTrig) -> [f64; 3] {
 /// Euler-angle rates `[φ̇ θ̇ ψ̇]` of a state (Eq. (1)(d)-(f)).
 #[inline]
 pub fn euler_rates(s: &[f64]) -> [f64; 3] {
-    let (phi, theta, p, q, r) = (s[3], s[4], s[9], s[10], s[11]);
-    let (sphi, cphi) = crate::math::sin_cos(phi);
-    let (sth, cth) = crate::math::sin_cos(theta);
-    [
-        p + sphi * sth / cth * q + cphi * sth / cth * r,
-        cphi * q - sphi * r,
-        (sphi * q + cphi * r) / cth,
-    ]
+    EulerTrig::of(s).euler_rates(s[9], s[10], s[11])
 }
 
 #[cfg(test)]
