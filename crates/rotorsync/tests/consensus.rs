@@ -7,6 +7,9 @@
 use rotorsync::graph::{Complex64, ModeModel};
 use rotorsync::metrics::opi::{OpiWeights, opi};
 use rotorsync::model::Vehicle;
+mod common;
+
+use common::col;
 use rotorsync::{Outcome, Scenario, Simulation, Trace};
 
 const FIGURE7: &str = r#"
@@ -18,33 +21,18 @@ edges = [
 "#;
 
 fn parse(src: &str) -> Scenario {
-    Scenario::from_toml_str(src, "consensus_test").unwrap_or_else(|e| panic!("scenario: {e}"))
+    common::scenario(src, "consensus_test")
 }
 
 /// Runs with a trace; returns the outcome, the trace and the final states.
 fn run(src: &str) -> (Outcome, Trace, Vec<[f64; 12]>) {
-    let sc = parse(src);
-    let mut sim = Simulation::new(&sc, true).expect("simulation builds");
-    let out = sim.run();
-    let finals = (0..sc.agents.len())
-        .map(|i| {
-            let mut s = [0.0; 12];
-            s.copy_from_slice(&sim.state(i)[..12]);
-            s
-        })
-        .collect();
-    let trace = sim.take_trace().expect("trace");
+    let (out, trace, finals) = common::run_traced(&parse(src));
     assert!(
         out.failure.is_none(),
         "run diverged: {}",
         out.failure.as_ref().unwrap()
     );
     (out, trace, finals)
-}
-
-fn col(tr: &Trace, name: &str) -> Vec<f64> {
-    tr.column(name)
-        .unwrap_or_else(|| panic!("no trace column {name}"))
 }
 
 fn sim_header(t_final: f64, record_every: f64) -> String {

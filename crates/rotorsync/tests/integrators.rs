@@ -2,26 +2,17 @@
 //! independence and divergence detection.
 
 use rotorsync::sim::AGENT_COLUMNS;
+mod common;
+
 use rotorsync::{Outcome, Scenario, Simulation, Trace};
 
 fn build(src: &str) -> Scenario {
-    Scenario::from_toml_str(src, "integrators")
-        .unwrap_or_else(|e| panic!("scenario refused: {e}\n{src}"))
+    common::scenario(src, "integrators")
 }
 
 /// Runs and returns the outcome, the trace and the final 12 states of each agent.
 fn run(src: &str) -> (Outcome, Trace, Vec<[f64; 12]>) {
-    let sc = build(src);
-    let mut sim = Simulation::new(&sc, true).expect("simulation builds");
-    let out = sim.run();
-    let finals = (0..sc.agents.len())
-        .map(|i| {
-            let mut s = [0.0; 12];
-            s.copy_from_slice(&sim.state(i)[..12]);
-            s
-        })
-        .collect();
-    (out, sim.take_trace().expect("trace"), finals)
+    common::run_traced(&build(src))
 }
 
 /// A smooth manoeuvre: constant thrust and non-zero constant torques from a

@@ -11,16 +11,16 @@
 
 use rotorsync::control::leso::{B0Meaning, Leso, LesoGains};
 use rotorsync::model::Vehicle;
+mod common;
+
+use common::col;
 use rotorsync::{Outcome, Scenario, Simulation, Trace};
 
 const DT: f64 = 1e-3;
 
 /// Parses, runs with a trace, and returns the outcome and the trace.
 fn run(src: &str) -> (Outcome, Trace) {
-    let sc = Scenario::from_toml_str(src, "leader_closed_loop").expect("scenario parses");
-    let mut sim = Simulation::new(&sc, true).expect("simulation builds");
-    let out = sim.run();
-    let trace = sim.take_trace().expect("trace recorded");
+    let (out, trace, _) = common::run_traced(&common::scenario(src, "leader_closed_loop"));
     (out, trace)
 }
 
@@ -45,11 +45,6 @@ kind = "leader"
 {refs}
 "#
     )
-}
-
-fn col(tr: &Trace, name: &str) -> Vec<f64> {
-    tr.column(name)
-        .unwrap_or_else(|| panic!("no trace column {name}"))
 }
 
 /// Time after `t_step` at which `y` last was outside `target ± tol`

@@ -10,7 +10,10 @@
 //! floor, so any modelling error (a wrong sign, a missing 1/m, a swapped
 //! inertia) fails loudly.
 
-use rotorsync::{Outcome, Scenario, Simulation, Trace};
+mod common;
+
+use common::col;
+use rotorsync::{Outcome, Trace};
 
 /// Table 2 of the paper.
 const M: f64 = 0.964;
@@ -22,22 +25,13 @@ const D: f64 = 5.63e-6;
 const L: f64 = 0.22;
 
 fn run(src: &str) -> (Outcome, Trace) {
-    let sc = Scenario::from_toml_str(src, "model_analytic")
-        .unwrap_or_else(|e| panic!("scenario refused: {e}\n{src}"));
-    let mut sim = Simulation::new(&sc, true).expect("simulation builds");
-    let out = sim.run();
-    let trace = sim.take_trace().expect("trace was requested");
+    let (out, trace, _) = common::run_traced(&common::scenario(src, "model_analytic"));
     assert!(
         out.failure.is_none(),
         "unexpected failure: {:?}",
         out.failure
     );
     (out, trace)
-}
-
-fn col(tr: &Trace, name: &str) -> Vec<f64> {
-    tr.column(name)
-        .unwrap_or_else(|| panic!("no column `{name}` in {:?}", tr.columns))
 }
 
 /// Hover thrust m·g written with every digit, so the file holds the same f64.

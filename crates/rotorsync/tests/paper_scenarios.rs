@@ -6,6 +6,8 @@
 //! shared between the tests (whichever test asks first computes, the others
 //! wait). Only the switching case records a trace.
 
+mod common;
+
 use rotorsync::{Outcome, Scenario, Simulation, Trace};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -69,13 +71,7 @@ fn paper_run(stem: &str) -> &'static PaperRun {
         let (outcome, finals, trace) = {
             let mut sim = Simulation::new(&scenario, record).expect("simulation builds");
             let outcome = sim.run();
-            let finals = (0..scenario.agents.len())
-                .map(|i| {
-                    let mut s = [0.0; 12];
-                    s.copy_from_slice(&sim.state(i)[..12]);
-                    s
-                })
-                .collect();
+            let finals = common::rigid_states(&sim, scenario.agents.len());
             (outcome, finals, sim.take_trace())
         };
         eprintln!(
