@@ -215,31 +215,22 @@ fn a_killed_run_resumes_to_the_uninterrupted_result() {
         "{err}"
     );
     // So are different settings.
-    let o = bin()
-        .args(["tune", "--quiet", "--seed", "9", "--resume"])
-        .arg(&part)
-        .arg(&file)
-        .output()
-        .unwrap();
-    assert_eq!(
-        o.status.code(),
-        Some(2),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-
-    let o = bin()
-        .args(["tune", "--quiet", "--generations", "5", "--resume"])
-        .arg(&part)
-        .arg(&file)
-        .output()
-        .unwrap();
-    assert_eq!(
-        o.status.code(),
-        Some(2),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    for setting in [["--seed", "9"], ["--generations", "5"]] {
+        let o = bin()
+            .args(["tune", "--quiet"])
+            .args(setting)
+            .arg("--resume")
+            .arg(&part)
+            .arg(&file)
+            .output()
+            .unwrap();
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "{setting:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
 
     // Resumed (with the same settings spelled out): identical to the full run.
     ok(&bin()
