@@ -10,7 +10,7 @@ use rotorsync::model::Vehicle;
 mod common;
 
 use common::col;
-use rotorsync::{Outcome, Scenario, Simulation, Trace};
+use rotorsync::{Outcome, Scenario, Trace};
 
 const FIGURE7: &str = r#"
 [graph]

@@ -4,7 +4,7 @@
 use rotorsync::sim::AGENT_COLUMNS;
 mod common;
 
-use rotorsync::{Outcome, Scenario, Simulation, Trace};
+use rotorsync::{Outcome, Scenario, Trace};
 
 fn build(src: &str) -> Scenario {
     common::scenario(src, "integrators")

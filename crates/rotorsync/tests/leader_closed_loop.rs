@@ -14,7 +14,7 @@ use rotorsync::model::Vehicle;
 mod common;
 
 use common::col;
-use rotorsync::{Outcome, Scenario, Simulation, Trace};
+use rotorsync::{Outcome, Trace};
 
 const DT: f64 = 1e-3;
 
