@@ -1,0 +1,80 @@
+#!/usr/bin/env bash
+# Bit-identity check of a refactor: runs every scenario of scenarios/paper/
+# and scenarios/examples/ with two builds of `rotorsync` and compares, byte
+# for byte, each trace.csv and each summary.json (less the two wall-clock
+# fields, wall_time_s and agent_steps_per_s). Also compares the GA on
+# scenarios/paper/tune.toml (seed 1, 3 generations): best.toml and the
+# generations log.
+#
+#   scripts/same-outputs.sh BASE_REV            # e.g. HEAD~3 or a commit id
+#   BASE_BIN=/path/to/rotorsync scripts/same-outputs.sh
+#
+# BASE_REV is built in a temporary git worktree; the current tree is built
+# with `cargo build --release`. Exit 0 if everything is identical.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+root=$(pwd)
+work=$(mktemp -d)
+trap 'rm -rf "$work"; if [ -n "${wt:-}" ]; then git worktree remove --force "$wt" >/dev/null 2>&1 || true; fi' EXIT
+
+if [ -z "${BASE_BIN:-}" ]; then
+  rev=${1:?usage: scripts/same-outputs.sh BASE_REV (or BASE_BIN=...)}
+  wt="$work/base-tree"
+  git worktree add -q --detach "$wt" "$rev"
+  (cd "$wt" && CARGO_TARGET_DIR="$root/target/same-outputs-base" cargo build --release -q)
+  BASE_BIN="$root/target/same-outputs-base/release/rotorsync"
+fi
+cargo build --release -q
+NEW_BIN="$root/target/release/rotorsync"
+
+strip_clock() {
+  python3 - "$1" <<'PY'
+import json, sys
+d = json.load(open(sys.argv[1]))
+for k in ("wall_time_s", "agent_steps_per_s"):
+    d.pop(k, None)
+print(json.dumps(d, sort_keys=True, indent=1))
+PY
+}
+
+fail=0
+n=0
+for f in scenarios/paper/*.toml scenarios/examples/*.toml; do
+  # Tuning files are not scenarios.
+  grep -q '^\[scenario\]\|^scenario *=' "$f" && continue
+  name=$(basename "$(dirname "$f")")-$(basename "$f" .toml)
+  for which in base new; do
+    bin=$BASE_BIN; [ $which = new ] && bin=$NEW_BIN
+    "$bin" run "$f" --out "$work/$which/$name" > /dev/null 2>&1 || true
+  done
+  n=$((n + 1))
+  for out in trace.csv summary.json; do
+    a="$work/base/$name/$out" b="$work/new/$name/$out"
+    if [ ! -e "$a" ] && [ ! -e "$b" ]; then continue; fi
+    if [ $out = summary.json ]; then
+      if ! cmp -s <(strip_clock "$a") <(strip_clock "$b"); then
+        echo "DIFFERS: $f $out"; fail=1
+      fi
+    elif ! cmp -s "$a" "$b"; then
+      echo "DIFFERS: $f $out"; fail=1
+    fi
+  done
+done
+
+for which in base new; do
+  bin=$BASE_BIN; [ $which = new ] && bin=$NEW_BIN
+  "$bin" tune scenarios/paper/tune.toml --seed 1 --generations 3 --quiet \
+    --out "$work/$which/tune" > /dev/null 2>&1 || echo "tune failed ($which)"
+done
+if ! cmp -s "$work/base/tune/best.toml" "$work/new/tune/best.toml"; then
+  echo "DIFFERS: tune best.toml"; fail=1
+fi
+# history.csv less its last column (wall_time_s).
+if ! cmp -s <(cut -d, -f1-5 "$work/base/tune/history.csv") <(cut -d, -f1-5 "$work/new/tune/history.csv"); then
+  echo "DIFFERS: tune history.csv"; fail=1
+fi
+
+if [ $fail = 0 ]; then
+  echo "identical: $n scenarios (trace.csv, summary.json) and the GA's best.toml, history.csv (less wall_time_s)"
+fi
+exit $fail
