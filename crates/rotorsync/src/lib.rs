@@ -12,6 +12,7 @@
 //!
 //! The library does no IO beyond parsing text it is given.
 
+pub mod channel;
 pub mod control;
 pub mod formation;
 pub mod graph;
@@ -24,5 +25,6 @@ pub mod signal;
 pub mod sim;
 pub mod tune;
 
+pub use channel::{Channel, PerChannel};
 pub use scenario::{Scenario, ScenarioError};
 pub use sim::{Outcome, Simulation, Trace};

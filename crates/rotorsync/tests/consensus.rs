@@ -4,6 +4,7 @@
 //! graphs, leaderless agreement, the OPI arithmetic and the gravity
 //! feed-forward option.
 
+use rotorsync::Channel;
 use rotorsync::graph::{Complex64, ModeModel};
 use rotorsync::metrics::opi::{OpiWeights, opi};
 use rotorsync::model::Vehicle;
@@ -323,7 +324,7 @@ edges = [
     let ev = g.reduced_laplacian_eigenvalues(0).unwrap();
     assert!(ev.iter().all(|z| z.re > 0.3), "{ev:?}");
     let (out, _, _) = run(&src);
-    for (c, m) in &out.metrics.consensus {
+    for (c, m) in out.metrics.consensus.iter().flat_map(|p| p.iter()) {
         eprintln!(
             "6 agents, {c}: initial spread {:.3}, final spread {:.2e}, consensus time {:?}",
             m.initial_spread, m.final_spread, m.time
@@ -383,7 +384,7 @@ fn switching_topology_changes_the_graph_at_the_given_time_and_still_converges() 
     eprintln!("switching: F1.x difference {before:e} before, {after:.2e} after the switch");
     assert_eq!(before, 0.0, "runs differ before the switch");
     assert!(after > 1e-4, "the switch had no effect: {after}");
-    for (c, m) in &out.metrics.consensus {
+    for (c, m) in out.metrics.consensus.iter().flat_map(|p| p.iter()) {
         eprintln!("switching, {c}: final spread {:.2e}", m.final_spread);
         assert!(m.final_spread < 0.01, "{c}: {}", m.final_spread);
     }
@@ -438,7 +439,8 @@ fn ring_agreement(level: bool) -> [(f64, f64); 4] {
     for (c, name) in ["x", "y", "altitude", "psi"].iter().enumerate() {
         let avg = init.iter().map(|v| v[c]).sum::<f64>() / 4.0;
         let mean_end = (0..4).map(|i| finals(i)[c]).sum::<f64>() / 4.0;
-        let spread = out.metrics.consensus[*name].final_spread;
+        let spread = out.metrics.consensus.unwrap()[Channel::from_index(c)].final_spread;
+        assert_eq!(Channel::from_index(c).name(), *name);
         eprintln!(
             "ring (level start: {level}) {name}: final spread {spread:.2e}, \
              final mean {mean_end:.5}, initial average {avg:.5}"

@@ -8,6 +8,7 @@
 
 mod common;
 
+use rotorsync::Channel;
 use rotorsync::{Outcome, Scenario, Simulation, Trace};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -143,9 +144,9 @@ fn every_paper_scenario_parses_and_runs_to_the_end() {
 #[test]
 fn consensus_4_1_times() {
     let run = paper_run("consensus");
-    let c = &run.outcome.metrics.consensus;
+    let c = run.outcome.metrics.consensus.expect("a team");
     let time = |ch: &str| {
-        let m = &c[ch];
+        let m = &c[Channel::from_name(ch).unwrap()];
         eprintln!(
             "4.1 {ch}: consensus time {:?} (tolerance {:.4}, spread {:.4} -> {:.2e})",
             m.time, m.tolerance, m.initial_spread, m.final_spread

@@ -1,5 +1,6 @@
 //! The tuning problem: files, mapping, path writing, objective, determinism.
 
+use rotorsync::Channel;
 use rotorsync::scenario::ControllerSpec;
 use rotorsync::tune::optim::{GaConfig, OptimizerConfig, minimize};
 use rotorsync::tune::{Parameter, Scale, TuneError, TuningProblem, path};
@@ -257,7 +258,7 @@ fn metric_paths_read_the_summary() {
     );
     assert_eq!(
         path::json_number(&json, "consensus.x.time").unwrap(),
-        m.consensus["x"].time
+        m.consensus.unwrap()[Channel::X].time
     );
     for bad in [
         "pairs.7.x.iae",
@@ -290,7 +291,7 @@ infeasible_agents = ["F1", "F2"]
     let m = e.metrics.unwrap();
     let expected = 2.0 * m.pairs[0].x.iae
         + 0.5 * m.formation.unwrap().max_error
-        + m.consensus["x"].time.unwrap_or(7.0)
+        + m.consensus.unwrap()[Channel::X].time.unwrap_or(7.0)
         + 3.0 * (m.demands["F1"].infeasible_fraction + m.demands["F2"].infeasible_fraction);
     assert!(
         (e.objective - expected).abs() <= 1e-12 * expected,

@@ -7,6 +7,7 @@ use super::tune::{GenerationRow, TuneOptions, TuningRun, run_tuning, write_outpu
 use crate::error::{CliError, CliResult};
 use crate::output::plot::{self, Series};
 use crate::output::report::{Report, verdict};
+use rotorsync::Channel;
 use rotorsync::metrics::Metrics;
 use rotorsync::tune::Evaluation;
 use std::path::Path;
@@ -57,13 +58,12 @@ fn infeasible(e: &Evaluation) -> String {
 
 fn consensus_times(e: &Evaluation) -> String {
     e.metrics.as_ref().map_or("—".into(), |m| {
-        ["x", "y", "altitude", "psi"]
+        Channel::ALL
             .iter()
-            .map(|c| {
+            .map(|&c| {
                 format!(
                     "{c} {}",
-                    m.consensus
-                        .get(*c)
+                    m.consensus_of(c)
                         .and_then(|v| v.time)
                         .map_or("never".into(), |t| format!("{t:.2} s"))
                 )

@@ -7,6 +7,7 @@ use crate::error::{CliError, CliResult};
 use crate::output::plot::{self, Panel, Series, Trajectory};
 use crate::output::report::{Report, verdict};
 use crate::output::{self, RunResult};
+use rotorsync::Channel;
 use rotorsync::Scenario;
 use rotorsync::control::ConsensusGains;
 use rotorsync::graph::{ModeModel, ramp_lag};
@@ -152,12 +153,7 @@ fn plots(dir: &Path, e: &Experiment, d: &Done) -> CliResult<Vec<(String, String)
         .collect();
     let col = |name: &str| -> &[f64] { tr.index(name).map_or(&[][..], |i| &cols[i][..]) };
     let mut out = Vec::new();
-    let channels = [
-        ("x", "x_ref", "x [m]"),
-        ("y", "y_ref", "y [m]"),
-        ("altitude", "altitude_ref", "altitude h = −z [m]"),
-        ("psi", "psi_ref", "ψ [rad]"),
-    ];
+    let channels = Channel::ALL.map(|c| (c.name(), c.reference_column(), c.label()));
     // Time responses with references (dashed): leader reference, followers' consensus targets.
     let mut ps = Vec::new();
     for (q, r, label) in channels {
@@ -193,7 +189,8 @@ fn plots(dir: &Path, e: &Experiment, d: &Done) -> CliResult<Vec<(String, String)
     out.push(("responses.png".to_string(), "Time responses of x, y, altitude and ψ per agent; dashed: the leader's reference and each follower's consensus target (leader + offset)".to_string()));
 
     // Pairwise errors minus formation offsets.
-    let dev: Vec<Vec<Vec<f64>>> = (0..4)
+    let dev: Vec<Vec<Vec<f64>>> = Channel::ALL
+        .into_iter()
         .map(|c| {
             ids.iter()
                 .enumerate()
@@ -300,7 +297,11 @@ fn claims(e: &Experiment, d: &Done) -> Vec<Claim> {
     let followers = follower_ids(&d.sc);
     let ferr = tr.formation_error(&followers);
     let formed = settled_after(&t, &ferr, FORMATION_TOL);
-    let ct = |c: &str| m.consensus.get(c).and_then(|c| c.time);
+    let ct = |c: &str| {
+        Channel::from_name(c)
+            .and_then(|c| m.consensus_of(c))
+            .and_then(|c| c.time)
+    };
     let ok = d.res.outcome.failure.is_none();
     let mut v = vec![claim(
         "runs on the full nonlinear model (Remark 1)",
@@ -374,7 +375,7 @@ fn claims(e: &Experiment, d: &Done) -> Vec<Claim> {
             ));
             let alt: Vec<f64> = followers
                 .iter()
-                .filter_map(|f| tr.slot_deviation(f, 2, false))
+                .filter_map(|f| tr.slot_deviation(f, Channel::Altitude, false))
                 .map(|d| d.last().copied().unwrap_or(f64::NAN).abs())
                 .collect();
             let worst = alt.iter().copied().fold(0.0, f64::max);
@@ -398,7 +399,7 @@ fn claims(e: &Experiment, d: &Done) -> Vec<Claim> {
             let k_end = t.len().saturating_sub(1);
             let lags: Vec<f64> = followers
                 .iter()
-                .filter_map(|f| tr.slot_deviation(f, 0, false))
+                .filter_map(|f| tr.slot_deviation(f, Channel::X, false))
                 .map(|d| -d[k_end])
                 .collect();
             let lag = lags.iter().copied().fold(0.0, f64::max);

@@ -15,7 +15,8 @@ use super::read_text;
 use crate::error::{CliError, CliResult};
 use crate::output::{self, plot};
 use rayon::prelude::*;
-use rotorsync::metrics::{CHANNELS, Metrics};
+use rotorsync::Channel;
+use rotorsync::metrics::Metrics;
 use rotorsync::tune::optim::{self, Optimizer, OptimizerConfig, StopReason};
 use rotorsync::tune::{self, Evaluation, TuneError, TuningProblem};
 use serde_json::{Value, json};
@@ -567,7 +568,7 @@ pub fn table8_json(m: &Metrics) -> Value {
         ),
     );
     let table = m.iae_table();
-    for (c, name) in CHANNELS.iter().enumerate() {
+    for (c, name) in Channel::names().iter().enumerate() {
         rows.insert(
             (*name).into(),
             json!(table.iter().map(|r| r[c]).collect::<Vec<_>>()),
@@ -595,7 +596,7 @@ fn evaluation_json(problem: &TuningProblem, e: &Evaluation) -> Value {
         "parameters_hex": params_hex,
         "opi": m.and_then(|m| m.opi),
         "iae": m.map(table8_json),
-        "consensus_time": m.map(|m| m.consensus.iter().map(|(k, c)| (k.clone(), json!(c.time))).collect::<serde_json::Map<_, _>>()),
+        "consensus_time": m.map(|m| m.consensus.iter().flat_map(|p| p.iter()).map(|(k, c)| (k.name().to_string(), json!(c.time))).collect::<serde_json::Map<_, _>>()),
         "infeasible_fraction": m.map(|m| m.demands.iter().map(|(k, d)| (k.clone(), json!(d.infeasible_fraction))).collect::<serde_json::Map<_, _>>()),
         "max_rotor_speed": m.map(|m| m.demands.iter().map(|(k, d)| (k.clone(), json!(d.max_rotor_speed))).collect::<serde_json::Map<_, _>>()),
         "metrics": m,

@@ -16,10 +16,8 @@
 
 pub mod opi;
 
+use crate::channel::{Channel, PerChannel};
 use serde::Serialize;
-
-/// Channel names in metric order.
-pub const CHANNELS: [&str; 4] = ["x", "y", "altitude", "psi"];
 
 /// Settings of the metrics (`[metrics]`).
 #[derive(Clone, Debug, PartialEq)]
@@ -58,6 +56,18 @@ pub struct PairMetrics {
     pub altitude: ErrorIntegrals,
     /// ψ channel.
     pub psi: ErrorIntegrals,
+}
+
+impl PairMetrics {
+    /// The integrals of channel `c`.
+    pub fn channel(&self, c: Channel) -> &ErrorIntegrals {
+        match c {
+            Channel::X => &self.x,
+            Channel::Y => &self.y,
+            Channel::Altitude => &self.altitude,
+            Channel::Psi => &self.psi,
+        }
+    }
 }
 
 /// Consensus result of one channel.
@@ -108,12 +118,23 @@ pub struct Metrics {
     pub pairs: Vec<PairMetrics>,
     /// OPI of Eq. (33) from the IAE values (null without pairs).
     pub opi: Option<f64>,
-    /// Consensus time per channel.
-    pub consensus: std::collections::BTreeMap<String, ConsensusMetric>,
+    /// Consensus time per channel (`None` without pairs; written as `{}`).
+    #[serde(serialize_with = "empty_map_if_none")]
+    pub consensus: Option<PerChannel<ConsensusMetric>>,
     /// Formation error (null without a reference agent and followers).
     pub formation: Option<FormationMetric>,
     /// Per-agent actuator demands, by id.
     pub demands: std::collections::BTreeMap<String, DemandMetrics>,
+}
+
+fn empty_map_if_none<S: serde::Serializer>(
+    v: &Option<PerChannel<ConsensusMetric>>,
+    s: S,
+) -> Result<S::Ok, S::Error> {
+    match v {
+        Some(p) => p.serialize(s),
+        None => s.collect_map(std::iter::empty::<(&str, ConsensusMetric)>()),
+    }
 }
 
 impl Metrics {
@@ -121,8 +142,13 @@ impl Metrics {
     pub fn iae_table(&self) -> Vec<[f64; 4]> {
         self.pairs
             .iter()
-            .map(|p| [p.x.iae, p.y.iae, p.altitude.iae, p.psi.iae])
+            .map(|p| Channel::ALL.map(|c| p.channel(c).iae))
             .collect()
+    }
+
+    /// The consensus result of channel `c` (`None` without pairs).
+    pub fn consensus_of(&self, c: Channel) -> Option<&ConsensusMetric> {
+        self.consensus.as_ref().map(|p| &p[c])
     }
 }
 
@@ -295,9 +321,9 @@ impl MetricsAccumulator {
                 psi: i[3],
             })
             .collect();
-        let mut consensus = std::collections::BTreeMap::new();
-        if !self.pairs.is_empty() {
-            for c in 0..4 {
+        let consensus = (!self.pairs.is_empty()).then(|| {
+            PerChannel::from_fn(|ch| {
+                let c = ch.index();
                 let time = if self.final_spread[c] > self.tol[c] {
                     None
                 } else if self.last_violation[c] == f64::NEG_INFINITY {
@@ -305,17 +331,14 @@ impl MetricsAccumulator {
                 } else {
                     Some(self.last_violation[c])
                 };
-                consensus.insert(
-                    CHANNELS[c].to_string(),
-                    ConsensusMetric {
-                        initial_spread: self.spread0[c],
-                        tolerance: self.tol[c],
-                        time,
-                        final_spread: self.final_spread[c],
-                    },
-                );
-            }
-        }
+                ConsensusMetric {
+                    initial_spread: self.spread0[c],
+                    tolerance: self.tol[c],
+                    time,
+                    final_spread: self.final_spread[c],
+                }
+            })
+        });
         let iae: Vec<[f64; 4]> = self
             .ints
             .iter()

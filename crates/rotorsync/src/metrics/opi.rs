@@ -15,9 +15,6 @@
 
 use serde::{Deserialize, Serialize};
 
-/// Channel names in the column order of the IAE rows: x, y, altitude h, yaw ψ.
-pub const CHANNEL_NAMES: [&str; 4] = ["x", "y", "h", "psi"];
-
 /// The weights of Eq. (33).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -122,7 +119,7 @@ impl OpiWeights {
         for (k, &value) in self.channel.iter().enumerate() {
             if !value.is_finite() || value < 0.0 {
                 return Err(OpiError::ChannelWeight {
-                    channel: CHANNEL_NAMES[k],
+                    channel: crate::channel::Channel::from_index(k).symbol(),
                     value,
                 });
             }
@@ -132,7 +129,7 @@ impl OpiWeights {
 }
 
 /// The per-channel indices `opi_κ = Σ_j ω_j · IAE_κj` of Eq. (33), in
-/// [`CHANNEL_NAMES`] order. `iae` has one row per agent pair
+/// [`Channel::ALL`](crate::channel::Channel::ALL) order. `iae` has one row per agent pair
 /// ([`agent_pairs`] order) holding the IAE of x, y, h, ψ.
 ///
 /// IAE values must be non-negative; `+∞` is accepted (a diverged run) and
@@ -150,7 +147,7 @@ pub fn channel_indices(iae: &[[f64; 4]], w: &OpiWeights) -> Result<[f64; 4], Opi
             if value.is_nan() || value < 0.0 {
                 return Err(OpiError::Iae {
                     pair,
-                    channel: CHANNEL_NAMES[k],
+                    channel: crate::channel::Channel::from_index(k).symbol(),
                     value,
                 });
             }

@@ -1,6 +1,8 @@
 //! The recorded trace: one row every `record_every` steps, stored in one
 //! preallocated row-major buffer.
 
+use crate::channel::Channel;
+
 /// Per-agent column suffixes, in trace order.
 pub const AGENT_COLUMNS: [&str; 25] = [
     "x",
@@ -87,15 +89,6 @@ impl Trace {
     }
 }
 
-/// Channels of the pairwise analysis, with their trace column names and
-/// the target column (leader reference or follower consensus target).
-pub const CHANNEL_COLUMNS: [(&str, &str); 4] = [
-    ("x", "x_ref"),
-    ("y", "y_ref"),
-    ("altitude", "altitude_ref"),
-    ("psi", "psi_ref"),
-];
-
 impl Trace {
     /// Sample times.
     pub fn times(&self) -> Vec<f64> {
@@ -103,12 +96,12 @@ impl Trace {
     }
 
     /// Deviation of an agent from its formation slot, per sample, for channel
-    /// `c` (0..4 = x, y, altitude, ψ): `q − target` for a follower, 0 for the
+    /// `c`: `q − target` for a follower, 0 for the
     /// leader (the slot is defined relative to it). Pairwise errors minus the
     /// formation offsets are differences of these: for agents a, b,
     /// `(q_a − ρ_a) − (q_b − ρ_b) = d_a − d_b`.
-    pub fn slot_deviation(&self, id: &str, c: usize, is_leader: bool) -> Option<Vec<f64>> {
-        let (q, target) = CHANNEL_COLUMNS[c];
+    pub fn slot_deviation(&self, id: &str, c: Channel, is_leader: bool) -> Option<Vec<f64>> {
+        let (q, target) = (c.name(), c.reference_column());
         let qv = self.column(&format!("{id}.{q}"))?;
         if is_leader {
             return Some(vec![0.0; qv.len()]);
@@ -128,7 +121,8 @@ impl Trace {
         let n = self.rows();
         let mut out = vec![0.0_f64; n];
         for f in followers {
-            let d: Vec<Vec<f64>> = (0..3)
+            let d: Vec<Vec<f64>> = [Channel::X, Channel::Y, Channel::Altitude]
+                .into_iter()
                 .filter_map(|c| self.slot_deviation(f, c, false))
                 .collect();
             if d.len() < 3 {
