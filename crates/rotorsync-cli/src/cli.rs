@@ -26,6 +26,15 @@ pub enum Command {
         /// Do not record a trace (metrics and summary only).
         #[arg(long)]
         no_trace: bool,
+        /// Trace only these agents (comma-separated ids, in this order).
+        #[arg(long, value_delimiter = ',')]
+        trace_agents: Option<Vec<String>>,
+        /// Trace only these per-agent columns (comma-separated, e.g. x,y,altitude).
+        #[arg(long, value_delimiter = ',')]
+        trace_columns: Option<Vec<String>>,
+        /// Keep one trace row in N (the scenario's record_every; the final row is always kept).
+        #[arg(long, default_value_t = 1)]
+        trace_every: usize,
     },
     /// Validate a scenario and print what would run, the graph analysis and
     /// the linear prediction of the consensus modes.

@@ -2,8 +2,10 @@
 //! global allocator: `Simulation::run` over T and over 2T seconds of the same
 //! scenario must make the same number of allocations (what `run` allocates
 //! once, e.g. the metrics report, does not depend on the length of the run).
-//! Both with and without trace recording (the trace buffer is sized at
-//! construction).
+//! Both without a trace and with a streaming trace sink (a sink that
+//! formats every value of every row into one reused line, as the CLI's CSV
+//! writer does, and throws it away): the simulation's row buffer is sized at
+//! construction.
 //!
 //! ```text
 //! CARGO_TARGET_DIR=/work/target-perf cargo bench -p rotorsync --bench alloc
@@ -12,8 +14,10 @@
 //! A plain `harness = false` program: it prints the counts and exits with an
 //! error when a run allocates per step.
 
+use rotorsync::sim::{TraceError, TraceRow, TraceSelection, TraceSink};
 use rotorsync::{Scenario, Simulation};
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::fmt::Write as _;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 struct Counting;
@@ -44,13 +48,48 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
+/// A streaming sink that formats each row into one reused line.
+struct Discard {
+    selection: TraceSelection,
+    line: String,
+    rows: usize,
+}
+
+impl TraceSink for Discard {
+    fn begin(&mut self, _: &[String]) -> Result<(), TraceError> {
+        self.line.reserve(1 << 16);
+        Ok(())
+    }
+    fn row(&mut self, row: &TraceRow<'_>) -> Result<(), TraceError> {
+        self.line.clear();
+        let line = &mut self.line;
+        let _ = write!(line, "{}", row.t);
+        self.selection.for_each_value(row, |v| {
+            let _ = write!(line, ",{v}");
+        });
+        self.rows += 1;
+        Ok(())
+    }
+}
+
 /// Allocations (count, bytes) made by `run()` alone, and the steps run.
 fn count_run(sc: &Scenario, record: bool) -> (usize, usize, usize) {
-    let mut sim = Simulation::new(sc, record).expect("simulation builds");
+    let sink = record.then(|| Discard {
+        selection: TraceSelection::default(),
+        line: String::new(),
+        rows: 0,
+    });
+    let mut sim = Simulation::with_sink(sc.clone(), sink).expect("simulation builds");
     let (a0, b0) = (ALLOCS.load(Ordering::SeqCst), BYTES.load(Ordering::SeqCst));
     let out = sim.run();
     let (a1, b1) = (ALLOCS.load(Ordering::SeqCst), BYTES.load(Ordering::SeqCst));
     assert!(out.failure.is_none(), "{:?}", out.failure);
+    if record {
+        assert!(
+            sim.sink().as_ref().is_some_and(|d| d.rows > 1),
+            "no rows recorded"
+        );
+    }
     (a1 - a0, b1 - b0, out.steps)
 }
 

@@ -97,14 +97,15 @@ fn scenario(text: &str, name: &str) -> Scenario {
 
 fn bench_scenario(c: &mut Criterion, name: &str, sc: &Scenario) {
     // One checked run first: the benchmark must time a run that completes.
-    let out = Simulation::new(sc, false).unwrap().run();
+    let out = Simulation::new(sc.clone()).unwrap().run();
+    let sc = std::sync::Arc::new(sc.clone());
     assert!(out.failure.is_none(), "{name}: {:?}", out.failure);
     let agent_steps = (sc.sim.steps * sc.agents.len()) as u64;
     let mut g = c.benchmark_group("sim");
     g.throughput(Throughput::Elements(agent_steps));
     g.bench_function(name, |b| {
         b.iter(|| {
-            let mut sim = Simulation::new(black_box(sc), false).unwrap();
+            let mut sim = Simulation::new(black_box(std::sync::Arc::clone(&sc))).unwrap();
             black_box(sim.run().steps)
         })
     });

@@ -57,7 +57,7 @@ fn stem(p: &Path) -> String {
 fn run_example(path: &Path) -> Result<(), String> {
     let src = std::fs::read_to_string(path).map_err(|e| format!("cannot read: {e}"))?;
     let sc = Scenario::from_toml_str(&src, &stem(path)).map_err(|e| format!("invalid: {e}"))?;
-    let mut sim = Simulation::new(&sc, false).map_err(|e| format!("cannot build: {e}"))?;
+    let mut sim = Simulation::new(sc.clone()).map_err(|e| format!("cannot build: {e}"))?;
     let out = sim.run();
     if let Some(f) = &out.failure {
         return Err(format!("failed: {f}"));

@@ -70,10 +70,12 @@ fn paper_run(stem: &str) -> &'static PaperRun {
         let record = stem == "switching";
         let started = std::time::Instant::now();
         let (outcome, finals, trace) = {
-            let mut sim = Simulation::new(&scenario, record).expect("simulation builds");
+            let trace = record.then(Trace::new);
+            let mut sim =
+                Simulation::with_sink(scenario.clone(), trace).expect("simulation builds");
             let outcome = sim.run();
             let finals = common::rigid_states(&sim, scenario.agents.len());
-            (outcome, finals, sim.take_trace())
+            (outcome, finals, sim.into_sink())
         };
         eprintln!(
             "{stem}: {} steps in {:.2?}",

@@ -75,7 +75,7 @@ fn paper_gains_give_the_opi_of_the_tuning_case() {
     let problem = load(&read("tune.toml")).unwrap();
     assert_eq!(problem.dim(), 8);
     let sc = Scenario::from_toml_str(&read("tuning.toml"), "tuning").unwrap();
-    let direct = Simulation::new(&sc, false).unwrap().run();
+    let direct = Simulation::new(sc.clone()).unwrap().run();
     assert!(direct.failure.is_none());
     let opi = direct.metrics.opi.unwrap();
     assert!((opi - 0.494).abs() < 0.01, "{opi}");
@@ -105,7 +105,7 @@ fn paper_gains_give_the_opi_of_the_tuning_case() {
     // best.toml: the applied table written as text and read back runs the same.
     let text = toml::to_string(&problem.apply(&x)).unwrap();
     let sc2 = Scenario::from_toml_str(&text, "best").unwrap();
-    let again = Simulation::new(&sc2, false).unwrap().run();
+    let again = Simulation::new(sc2).unwrap().run();
     assert_eq!(again.metrics.opi.unwrap().to_bits(), e.objective.to_bits());
 }
 

@@ -18,7 +18,18 @@ pub fn dispatch(cli: Cli) -> CliResult {
             scenario,
             out,
             no_trace,
-        } => run::run(&scenario, &out, !no_trace),
+            trace_agents,
+            trace_columns,
+            trace_every,
+        } => run::run(
+            &scenario,
+            &out,
+            (!no_trace).then_some(run::TraceArgs {
+                agents: trace_agents,
+                columns: trace_columns,
+                every: trace_every,
+            }),
+        ),
         Command::Check { scenario } => check::check(&scenario),
         Command::Reproduce {
             out,

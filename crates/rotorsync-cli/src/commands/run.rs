@@ -2,17 +2,61 @@
 
 use super::load_scenario;
 use crate::error::{CliError, CliResult};
-use crate::output;
+use crate::output::{self, CsvTrace};
+use rotorsync::sim::{TraceSelection, TraceSink};
+use rotorsync::{Scenario, Simulation};
 use std::path::Path;
+use std::sync::Arc;
 
-/// Runs one scenario and writes its trace and summary.
-pub fn run(path: &Path, out: &Path, trace: bool) -> CliResult {
-    let sc = load_scenario(path)?;
-    let res = output::simulate(&sc, trace)?;
+/// What part of the trace to write.
+pub struct TraceArgs {
+    /// Agent ids (all if `None`).
+    pub agents: Option<Vec<String>>,
+    /// Per-agent columns (all if `None`).
+    pub columns: Option<Vec<String>>,
+    /// Keep one row in `every`.
+    pub every: usize,
+}
+
+impl TraceArgs {
+    fn selection(&self, sc: &Scenario) -> CliResult<TraceSelection> {
+        let ids: Vec<String> = sc.agents.iter().map(|a| a.id.clone()).collect();
+        fn names(v: &Option<Vec<String>>) -> Option<Vec<&str>> {
+            v.as_ref().map(|v| v.iter().map(String::as_str).collect())
+        }
+        let (agents, columns) = (names(&self.agents), names(&self.columns));
+        TraceSelection::by_name(&ids, agents.as_deref(), columns.as_deref(), self.every).map_err(
+            |e| {
+                let flag = match e {
+                    rotorsync::sim::SelectionError::UnknownAgent(_) => "--trace-agents",
+                    rotorsync::sim::SelectionError::UnknownColumn(_) => "--trace-columns",
+                    rotorsync::sim::SelectionError::ZeroPeriod => "--trace-every",
+                };
+                CliError::Input(format!("{flag}: {e}"))
+            },
+        )
+    }
+}
+
+/// Runs one scenario, streaming its trace to `out/trace.csv`, and writes the
+/// summary.
+pub fn run(path: &Path, out: &Path, trace: Option<TraceArgs>) -> CliResult {
+    let sc = Arc::new(load_scenario(path)?);
+    let selection = trace.as_ref().map(|t| t.selection(&sc)).transpose()?;
     std::fs::create_dir_all(out)
         .map_err(|e| CliError::Other(format!("{}: cannot create: {e}", out.display())))?;
-    if let Some(t) = &res.trace {
-        output::write_trace(&out.join("trace.csv"), t)?;
+    let sink: Box<dyn TraceSink> = match selection {
+        Some(sel) => Box::new(CsvTrace::create(&out.join("trace.csv"), sel)?),
+        None => Box::new(rotorsync::sim::NoTrace),
+    };
+    let mut sim =
+        Simulation::with_sink(Arc::clone(&sc), sink).map_err(|e| CliError::Input(e.to_string()))?;
+    let res = output::timed_run(&mut sim);
+    if let Some(e) = &res.outcome.trace_error {
+        return Err(CliError::Other(format!(
+            "{}: {e}",
+            out.join("trace.csv").display()
+        )));
     }
     output::write_json(&out.join("summary.json"), &output::summary_json(&sc, &res))?;
     println!(

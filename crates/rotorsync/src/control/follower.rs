@@ -2,11 +2,14 @@
 //! (Eq. 26, with the local damping of Eq. 25), altitude (Eq. 29, applied to
 //! h = −z) and yaw (Eq. 32), and local IADRCs on φ and θ only.
 
+use super::controller::{BuildContext, Command, Controller, OwnView, TeamView};
+use super::iadrc::ControlError;
 use super::leader::tilt_from_acceleration_sc;
-use super::{ChannelSample, CommandLimits, Iadrc, IadrcParams};
+use super::registry::{ControllerConfig, ParseContext, check_gains, check_iadrc, check_limits};
+use super::{CommandLimits, Iadrc, IadrcParams};
 use crate::formation::FormationLaw;
-use crate::graph::Digraph;
 use crate::model::Wrench;
+use crate::scenario::{Role, ScenarioError, with_defaults};
 use serde::{Deserialize, Serialize};
 
 /// The eight consensus gains of Table 7 (and options of the laws).
@@ -116,23 +119,19 @@ pub struct Follower {
     last_target: [f64; 4],
 }
 
-/// Consensus sums of agent `i` for the four channels: the position term
-/// Σⱼ ℓᵢⱼ[(qᵢ − ρᵢ) − (qⱼ − ρⱼ)] (intended law) or Σⱼ ℓᵢⱼ(qᵢ − qⱼ − ρᵢ)
+/// Consensus sums of the viewing agent i for the four channels: the position
+/// term Σⱼ ℓᵢⱼ[(qᵢ − ρᵢ) − (qⱼ − ρⱼ)] (intended law) or Σⱼ ℓᵢⱼ(qᵢ − qⱼ − ρᵢ)
 /// (printed law, summed over all j including i with ℓᵢᵢ = d_in(i)), and
-/// the rate term Σⱼ ℓᵢⱼ(q̇ᵢ − q̇ⱼ). Both are −(L·)ᵢ forms: negative feedback.
+/// the rate term Σⱼ ℓᵢⱼ(q̇ᵢ − q̇ⱼ), over what i receives (Eqs. 26, 29, 32).
+/// Both are −(L·)ᵢ forms: negative feedback.
 #[inline]
-pub fn consensus_sums(
-    graph: &Digraph,
-    i: usize,
-    team: &[ChannelSample],
-    law: FormationLaw,
-) -> ([f64; 4], [f64; 4]) {
-    let me = &team[i];
+pub fn consensus_sums(view: &TeamView<'_>) -> ([f64; 4], [f64; 4]) {
+    let me = view.own();
+    let law = view.law();
     let mut pos = [0.0; 4];
     let mut rate = [0.0; 4];
     let mut degree = 0.0;
-    for (j, a) in graph.neighbors_in(i) {
-        let other = &team[j];
+    for (other, a) in view.in_neighbours() {
         degree += a;
         for c in 0..4 {
             // ℓᵢⱼ = −a_ij for j ≠ i.
@@ -155,12 +154,11 @@ pub fn consensus_sums(
 
 impl Follower {
     /// Builds the follower for control period `dt`, mass `m`, gravity `g`.
-    pub fn new(cfg: &FollowerConfig, dt: f64, m: f64, g: f64) -> Result<Self, String> {
-        let e = |e: super::iadrc::ControlError| e.to_string();
+    pub fn new(cfg: &FollowerConfig, dt: f64, m: f64, g: f64) -> Result<Self, ControlError> {
         Ok(Follower {
             gains: cfg.gains,
-            roll: Iadrc::new(&cfg.roll, dt).map_err(e)?,
-            pitch: Iadrc::new(&cfg.pitch, dt).map_err(e)?,
+            roll: Iadrc::new(&cfg.roll, dt)?,
+            pitch: Iadrc::new(&cfg.pitch, dt)?,
             limits: cfg.limits.clone(),
             max_tilt: cfg
                 .limits
@@ -178,46 +176,13 @@ impl Follower {
         self.pitch.reset(att[1], att_rates[1], att[1]);
     }
 
-    /// The consensus target `[x, y, h, ψ]` this follower aims at (leader
-    /// position plus relative offset), for traces; NaN without a leader.
-    pub fn target(&self) -> [f64; 4] {
-        self.last_target
-    }
-
-    /// Sets the target shown in traces.
-    pub fn set_target(&mut self, target: [f64; 4]) {
-        self.last_target = target;
-    }
-
-    /// One control period: consensus sums from the team snapshot, then the
-    /// laws of Eqs. (26), (29), (32) and the local attitude IADRCs.
+    /// One control period: consensus sums over what the follower receives,
+    /// then the laws of Eqs. (26), (29), (32) and the local attitude IADRCs.
     #[inline]
-    pub fn update(
-        &mut self,
-        graph: &Digraph,
-        i: usize,
-        team: &[ChannelSample],
-        law: FormationLaw,
-        att: [f64; 3],
-    ) -> Wrench {
-        self.update_sc(graph, i, team, law, att, crate::math::sin_cos(att[2]))
-    }
-
-    /// [`Follower::update`] with `(sin ψ, cos ψ)` of `att[2]` given (the
-    /// simulation already has them); the same numbers.
-    #[inline]
-    pub(crate) fn update_sc(
-        &mut self,
-        graph: &Digraph,
-        i: usize,
-        team: &[ChannelSample],
-        law: FormationLaw,
-        att: [f64; 3],
-        psi_sc: (f64, f64),
-    ) -> Wrench {
+    fn control(&mut self, view: &TeamView<'_>, att: [f64; 3], psi_sc: (f64, f64)) -> Wrench {
         let k = &self.gains;
-        let (pos, rate) = consensus_sums(graph, i, team, law);
-        let me = &team[i];
+        let (pos, rate) = consensus_sums(view);
+        let me = view.own();
         // Eq. (26): U = −k q̇ + 𝒦 Σ ℓᵢⱼ(...)
         let ux = -k.k_x * me.qd[0] + k.K_x * pos[0];
         let uy = -k.k_y * me.qd[1] + k.K_y * pos[1];
@@ -243,5 +208,58 @@ impl Follower {
             ft: l.clamp_thrust(ft),
             tau: [tx, ty, l.clamp_torque(2, tz)],
         }
+    }
+}
+
+impl ControllerConfig for FollowerConfig {
+    const KIND: &'static str = "follower";
+    const DEFAULT_ROLE: Role = Role::Follower;
+
+    fn parse(t: toml::Table, ctx: &ParseContext<'_>) -> Result<Self, ScenarioError> {
+        let cp = ctx.field;
+        let base = FollowerConfig {
+            gains: *ctx.consensus,
+            ..FollowerConfig::default()
+        };
+        let cfg: FollowerConfig = with_defaults(&base, Some(&t), cp)?;
+        check_limits(&cfg.limits, cp)?;
+        check_gains(&cfg.gains, &format!("{cp}.gains"))?;
+        check_iadrc(&[("roll", &cfg.roll), ("pitch", &cfg.pitch)], ctx.dt, cp)?;
+        Ok(cfg)
+    }
+
+    fn describe(&self) -> &'static str {
+        "follower (consensus)"
+    }
+
+    fn build(&self, ctx: &BuildContext<'_>) -> Result<Box<dyn Controller>, ControlError> {
+        Ok(Box::new(Follower::new(
+            self,
+            ctx.dt,
+            ctx.vehicle.m,
+            ctx.vehicle.g,
+        )?))
+    }
+}
+
+impl Controller for Follower {
+    fn reset(&mut self, _: &TeamView<'_>, own: &OwnView<'_>) {
+        Follower::reset(self, own.att, own.att_rates());
+    }
+
+    #[inline]
+    fn update(&mut self, team: &TeamView<'_>, own: &OwnView<'_>) -> Command {
+        let w = self.control(team, own.att, own.psi_sin_cos);
+        if let Some(lt) = team.leader() {
+            // The consensus target shown in traces: the leader's position
+            // plus the relative offset.
+            let me = team.own();
+            self.last_target = std::array::from_fn(|c| lt.q[c] - lt.rho[c] + me.rho[c]);
+        }
+        Command::Wrench(w)
+    }
+
+    fn targets(&self) -> [f64; 4] {
+        self.last_target
     }
 }

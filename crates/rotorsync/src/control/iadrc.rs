@@ -27,6 +27,12 @@ pub enum ControlError {
         /// What the value must satisfy, e.g. `positive and finite`.
         requirement: &'static str,
     },
+    /// Reference formulas that cannot be used (e.g. both `z` and `altitude`).
+    #[error("{reason}")]
+    References {
+        /// Why.
+        reason: String,
+    },
     /// The exact discretisation of a linear block produced non-finite numbers.
     #[error("LESO discretisation is not finite for omega0 = {omega0} rad/s, dt = {dt} s")]
     Discretisation {

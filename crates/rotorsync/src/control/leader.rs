@@ -3,8 +3,12 @@
 //! inverse of Eq. (2); inner IADRCs (Eqs. 18–22, Tables 3–5) fly altitude
 //! h = −z (thrust), φ, θ (torques) and ψ (torque).
 
+use super::controller::{BuildContext, Command, Controller, OwnView, TeamView};
+use super::iadrc::ControlError;
+use super::registry::{ControllerConfig, ParseContext, check_iadrc, check_limits, control_field};
 use super::{CommandLimits, Iadrc, IadrcParams, Nlpid, NlpidParams};
 use crate::model::Wrench;
+use crate::scenario::{Role, ScenarioError, with_defaults};
 use crate::signal::Formula;
 use serde::{Deserialize, Serialize};
 
@@ -160,16 +164,16 @@ pub struct Leader {
 
 impl Leader {
     /// Builds the cascade for control period `dt` and gravity `g`.
-    pub fn new(cfg: &LeaderConfig, dt: f64, g: f64) -> Result<Self, String> {
-        let e = |e: super::iadrc::ControlError| e.to_string();
+    pub fn new(cfg: &LeaderConfig, dt: f64, g: f64) -> Result<Self, ControlError> {
         Ok(Leader {
-            refs: ReferenceSet::new(&cfg.references)?,
+            refs: ReferenceSet::new(&cfg.references)
+                .map_err(|reason| ControlError::References { reason })?,
             x: Nlpid::new(cfg.x),
             y: Nlpid::new(cfg.y),
-            altitude: Iadrc::new(&cfg.altitude, dt).map_err(e)?,
-            roll: Iadrc::new(&cfg.roll, dt).map_err(e)?,
-            pitch: Iadrc::new(&cfg.pitch, dt).map_err(e)?,
-            yaw: Iadrc::new(&cfg.yaw, dt).map_err(e)?,
+            altitude: Iadrc::new(&cfg.altitude, dt)?,
+            roll: Iadrc::new(&cfg.roll, dt)?,
+            pitch: Iadrc::new(&cfg.pitch, dt)?,
+            yaw: Iadrc::new(&cfg.yaw, dt)?,
             limits: cfg.limits.clone(),
             max_tilt: cfg
                 .limits
@@ -253,6 +257,55 @@ impl Leader {
             ft,
             tau: [tx, ty, tz],
         }
+    }
+}
+
+impl ControllerConfig for LeaderConfig {
+    const KIND: &'static str = "leader";
+    const DEFAULT_ROLE: Role = Role::Leader;
+
+    fn parse(t: toml::Table, ctx: &ParseContext<'_>) -> Result<Self, ScenarioError> {
+        let cp = ctx.field;
+        let cfg: LeaderConfig = with_defaults(&LeaderConfig::default(), Some(&t), cp)?;
+        check_limits(&cfg.limits, cp)?;
+        check_iadrc(
+            &[
+                ("altitude", &cfg.altitude),
+                ("roll", &cfg.roll),
+                ("pitch", &cfg.pitch),
+                ("yaw", &cfg.yaw),
+            ],
+            ctx.dt,
+            cp,
+        )?;
+        cfg.x.validate("x").map_err(|e| control_field(e, cp, "x"))?;
+        cfg.y.validate("y").map_err(|e| control_field(e, cp, "y"))?;
+        ReferenceSet::new(&cfg.references)
+            .map_err(|r| ScenarioError::field(format!("{cp}.references"), r))?;
+        Ok(cfg)
+    }
+
+    fn describe(&self) -> &'static str {
+        "leader (NLPID + IADRC cascade)"
+    }
+
+    fn build(&self, ctx: &BuildContext<'_>) -> Result<Box<dyn Controller>, ControlError> {
+        Ok(Box::new(Leader::new(self, ctx.dt, ctx.vehicle.g)?))
+    }
+}
+
+impl Controller for Leader {
+    fn reset(&mut self, team: &TeamView<'_>, own: &OwnView<'_>) {
+        Leader::reset(self, own.t, team.own(), own.att, own.att_rates());
+    }
+
+    #[inline]
+    fn update(&mut self, team: &TeamView<'_>, own: &OwnView<'_>) -> Command {
+        Command::Wrench(self.update_sc(own.t, team.own(), own.att, own.psi_sin_cos))
+    }
+
+    fn targets(&self) -> [f64; 4] {
+        self.last_refs
     }
 }
 

@@ -8,14 +8,21 @@ pub mod itd;
 pub mod leso;
 pub mod nlpid;
 
+pub mod controller;
 pub mod follower;
 pub mod leader;
+pub mod open_loop;
+pub mod registry;
 
+pub use controller::{BuildContext, Command, Controller, Idle, OwnView, TeamView};
 pub use follower::{ConsensusGains, Follower, FollowerConfig};
 pub use gain::NonlinearGain;
+pub use iadrc::ControlError;
 pub use iadrc::{Iadrc, IadrcParams};
 pub use leader::{Leader, LeaderConfig};
 pub use nlpid::{Nlpid, NlpidParams};
+pub use open_loop::{OpenLoop, OpenLoopConfig};
+pub use registry::{ControllerConfig, ControllerSpec, ParseContext};
 
 use serde::{Deserialize, Serialize};
 

@@ -14,7 +14,10 @@
 //!   settle time;
 //! * the largest thrust, torques and rotor speeds demanded.
 
+pub mod key;
 pub mod opi;
+
+pub use key::MetricKey;
 
 use crate::channel::{Channel, PerChannel};
 use serde::Serialize;

@@ -2,7 +2,9 @@
 
 use super::schema::{self, Role, ScenarioFile};
 use super::{ScenarioError, from_value, with_defaults};
-use crate::control::{CommandLimits, ConsensusGains, FollowerConfig, LeaderConfig};
+use crate::control::ConsensusGains;
+use crate::control::ParseContext;
+use crate::control::registry::check_gains;
 use crate::formation::{FormationFrame, FormationLaw, Offsets};
 use crate::graph::Digraph;
 use crate::integrate::{Dopri5Settings, IntegratorKind};
@@ -45,37 +47,7 @@ pub struct Bounds {
     pub max_tilt: f64,
 }
 
-/// The controller of one agent.
-#[derive(Clone, Debug, PartialEq)]
-pub enum ControllerSpec {
-    /// No controller: zero thrust and torques.
-    None,
-    /// Piecewise-constant schedule rows `[t, a, b, c, d]`, each held from its t;
-    /// `(f_t, τ_x, τ_y, τ_z)` or, with `rotor`, rotor speeds `(Ω1..Ω4)`.
-    OpenLoop {
-        /// Rows sorted by time.
-        rows: Vec<[f64; 5]>,
-        /// Rows are rotor speeds.
-        rotor: bool,
-    },
-    /// The leader's cascade.
-    Leader(Box<LeaderConfig>),
-    /// A consensus follower.
-    Follower(Box<FollowerConfig>),
-}
-
-impl ControllerSpec {
-    /// Short name of the kind.
-    pub fn kind(&self) -> &'static str {
-        match self {
-            ControllerSpec::None => "none",
-            ControllerSpec::OpenLoop { rotor: false, .. } => "open_loop (wrench schedule)",
-            ControllerSpec::OpenLoop { rotor: true, .. } => "open_loop (rotor schedule)",
-            ControllerSpec::Leader(_) => "leader (NLPID + IADRC cascade)",
-            ControllerSpec::Follower(_) => "follower (consensus)",
-        }
-    }
-}
+pub use crate::control::ControllerSpec;
 
 /// One validated agent.
 #[derive(Clone, Debug, PartialEq)]
@@ -165,89 +137,6 @@ fn apply_vehicle(v: &mut Vehicle, o: &schema::VehicleOverrides) {
     if o.motor_tau.is_some() {
         v.motor_tau = o.motor_tau;
     }
-}
-
-fn check_limits(l: &CommandLimits, prefix: &str) -> Result<(), ScenarioError> {
-    l.validate()
-        .map_err(|(f, r)| ScenarioError::field(format!("{prefix}.limits.{f}"), r))
-}
-
-/// Maps a controller-parameter error to the field it names in the file.
-fn control_field(e: crate::control::iadrc::ControlError, cp: &str, channel: &str) -> ScenarioError {
-    use crate::control::iadrc::ControlError;
-    match e {
-        ControlError::InvalidParameter {
-            name,
-            value,
-            requirement,
-        } => {
-            let rest = name
-                .strip_prefix("iadrc.")
-                .map_or(name.clone(), |r| format!("{channel}.{r}"));
-            ScenarioError::field(
-                format!("{cp}.{rest}"),
-                format!("is {value}, must be {requirement}"),
-            )
-        }
-        other => ScenarioError::field(format!("{cp}.{channel}"), other.to_string()),
-    }
-}
-
-/// Builds each IADRC channel once to check its parameters.
-fn check_iadrc(
-    channels: &[(&str, &crate::control::IadrcParams)],
-    dtc: f64,
-    cp: &str,
-) -> Result<(), ScenarioError> {
-    for (ch, p) in channels {
-        crate::control::Iadrc::new(p, dtc).map_err(|e| control_field(e, cp, ch))?;
-    }
-    Ok(())
-}
-
-fn check_gains(g: &ConsensusGains, prefix: &str) -> Result<(), ScenarioError> {
-    for (name, v) in ConsensusGains::NAMES.iter().zip(g.as_array()) {
-        if !v.is_finite() {
-            return Err(ScenarioError::field(
-                format!("{prefix}.{name}"),
-                format!("must be finite, got {v}"),
-            ));
-        }
-    }
-    Ok(())
-}
-
-fn schedule_rows(v: &toml::Value, field: &str) -> Result<Vec<[f64; 5]>, ScenarioError> {
-    let rows: Vec<Vec<f64>> = from_value(v.clone(), field)?;
-    if rows.is_empty() {
-        return Err(ScenarioError::field(field, "needs at least one row"));
-    }
-    let mut out = Vec::with_capacity(rows.len());
-    for (k, r) in rows.iter().enumerate() {
-        let f = format!("{field}[{k}]");
-        let row: [f64; 5] = r.as_slice().try_into().map_err(|_| {
-            ScenarioError::field(
-                &f,
-                format!("a row has 5 numbers [t, a, b, c, d], got {}", r.len()),
-            )
-        })?;
-        if !row.iter().all(|x| x.is_finite()) {
-            return Err(ScenarioError::field(&f, "values must be finite"));
-        }
-        if let Some(prev) = out.last().map(|p: &[f64; 5]| p[0])
-            && row[0] <= prev
-        {
-            return Err(ScenarioError::field(
-                &f,
-                format!(
-                    "schedule is not sorted in time: t = {} follows t = {prev}",
-                    row[0]
-                ),
-            ));
-        }
-        out.push(row);
-    }
-    Ok(out)
 }
 
 fn build_graph(
@@ -444,120 +333,33 @@ impl Scenario {
             let cp = format!("{p}.controller");
             let controller = match &a.controller {
                 None => ControllerSpec::None,
-                Some(t) => {
-                    let mut t = t.clone();
-                    let kind = match t.remove("kind") {
-                        Some(toml::Value::String(s)) => s,
-                        Some(_) => {
-                            return Err(ScenarioError::field(
-                                format!("{cp}.kind"),
-                                "must be a string",
-                            ));
-                        }
-                        None => {
-                            return Err(ScenarioError::field(
-                                format!("{cp}.kind"),
-                                "missing: one of open_loop, leader, follower",
-                            ));
-                        }
-                    };
-                    match kind.as_str() {
-                        "open_loop" => {
-                            let sched = t.remove("schedule");
-                            let rotor = t.remove("rotor_schedule");
-                            if let Some(k) = t.keys().next() {
-                                return Err(ScenarioError::field(
-                                    format!("{cp}.{k}"),
-                                    "unknown key for kind = \"open_loop\" (expected schedule or rotor_schedule)",
-                                ));
-                            }
-                            match (sched, rotor) {
-                                (Some(s), None) => ControllerSpec::OpenLoop {
-                                    rows: schedule_rows(&s, &format!("{cp}.schedule"))?,
-                                    rotor: false,
-                                },
-                                (None, Some(r)) => ControllerSpec::OpenLoop {
-                                    rows: schedule_rows(&r, &format!("{cp}.rotor_schedule"))?,
-                                    rotor: true,
-                                },
-                                (Some(_), Some(_)) => {
-                                    return Err(ScenarioError::field(
-                                        &cp,
-                                        "give either `schedule` or `rotor_schedule`, not both",
-                                    ));
-                                }
-                                (None, None) => {
-                                    return Err(ScenarioError::field(
-                                        &cp,
-                                        "open_loop needs `schedule` or `rotor_schedule`",
-                                    ));
-                                }
-                            }
-                        }
-                        "leader" => {
-                            let cfg: LeaderConfig =
-                                with_defaults(&LeaderConfig::default(), Some(&t), &cp)?;
-                            check_limits(&cfg.limits, &cp)?;
-                            check_iadrc(
-                                &[
-                                    ("altitude", &cfg.altitude),
-                                    ("roll", &cfg.roll),
-                                    ("pitch", &cfg.pitch),
-                                    ("yaw", &cfg.yaw),
-                                ],
-                                dtc,
-                                &cp,
-                            )?;
-                            cfg.x
-                                .validate("x")
-                                .map_err(|e| control_field(e, &cp, "x"))?;
-                            cfg.y
-                                .validate("y")
-                                .map_err(|e| control_field(e, &cp, "y"))?;
-                            crate::control::leader::ReferenceSet::new(&cfg.references)
-                                .map_err(|r| ScenarioError::field(format!("{cp}.references"), r))?;
-                            ControllerSpec::Leader(Box::new(cfg))
-                        }
-                        "follower" => {
-                            let base = FollowerConfig {
-                                gains: shared_gains,
-                                ..FollowerConfig::default()
-                            };
-                            let cfg: FollowerConfig = with_defaults(&base, Some(&t), &cp)?;
-                            check_limits(&cfg.limits, &cp)?;
-                            check_gains(&cfg.gains, &format!("{cp}.gains"))?;
-                            check_iadrc(&[("roll", &cfg.roll), ("pitch", &cfg.pitch)], dtc, &cp)?;
-                            ControllerSpec::Follower(Box::new(cfg))
-                        }
-                        other => {
-                            return Err(ScenarioError::field(
-                                format!("{cp}.kind"),
-                                format!(
-                                    "unknown kind `{other}`, expected open_loop, leader or follower"
-                                ),
-                            ));
-                        }
-                    }
-                }
+                Some(t) => ControllerSpec::from_table(
+                    t.clone(),
+                    &ParseContext {
+                        field: &cp,
+                        dt: dtc,
+                        consensus: &shared_gains,
+                    },
+                )?,
             };
-            let role = match (a.role, &controller) {
-                (Some(Role::Follower), c) if !matches!(c, ControllerSpec::Follower(_)) => {
+            // A controller that reads the team (default role follower)
+            // and the follower role go together.
+            let default_role = controller.default_role();
+            let role = match a.role {
+                Some(Role::Follower) if default_role != Role::Follower => {
                     return Err(ScenarioError::field(
                         format!("{p}.role"),
                         "a follower needs controller kind = \"follower\"",
                     ));
                 }
-                (Some(Role::Leader), ControllerSpec::Follower(_))
-                | (Some(Role::Solo), ControllerSpec::Follower(_)) => {
+                Some(Role::Leader | Role::Solo) if default_role == Role::Follower => {
                     return Err(ScenarioError::field(
                         format!("{p}.role"),
                         "controller kind = \"follower\" needs role = \"follower\"",
                     ));
                 }
-                (Some(r), _) => r,
-                (None, ControllerSpec::Leader(_)) => Role::Leader,
-                (None, ControllerSpec::Follower(_)) => Role::Follower,
-                (None, _) => Role::Solo,
+                Some(r) => r,
+                None => default_role,
             };
             if role == Role::Leader {
                 if let Some(l) = leader {

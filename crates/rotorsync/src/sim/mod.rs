@@ -1,27 +1,52 @@
 //! The stepping loop: N agents, each with the full model of Eq. (1), their
 //! controllers sampled every control period with the input held, the
 //! communication graph (possibly switching), formation offsets, online
-//! metrics, an optional trace and divergence detection.
+//! metrics, a streamed trace and divergence detection.
 //!
-//! Per step nothing is allocated: the team snapshot, metric accumulators and
-//! the trace buffer are sized at construction.
+//! A [`Simulation`] owns its scenario (`Arc`) and can be stepped
+//! ([`Simulation::step`]), advanced to a time ([`Simulation::advance_to`]) or
+//! run to the end ([`Simulation::run`]); metrics and states are available at
+//! any point. Trace rows go to a [`TraceSink`] as they are produced.
+//!
+//! Per step nothing is allocated: the team snapshot, the trace row and the
+//! metric accumulators are sized to the team at construction.
 
 pub mod trace;
 
-pub use trace::{AGENT_COLUMNS, Trace};
+pub use trace::{
+    AGENT_COLUMNS, NoTrace, SelectionError, Trace, TraceError, TraceRow, TraceSelection, TraceSink,
+};
 
-use crate::control::{ChannelSample, Follower, Leader};
+use crate::control::{
+    BuildContext, ChannelSample, Command, ControlError, Controller, OwnView, TeamView,
+};
 use crate::formation::HeadingTracker;
 use crate::integrate::{IntegratorKind, dopri5_integrate, rk4_step, rk4_step_from_k1};
 use crate::metrics::{Metrics, MetricsAccumulator};
 use crate::model::rotor::{mix, net_speed, speeds_from_squares, unmix};
 use crate::model::wind::wind_at;
 use crate::model::{
-    AgentState, EulerTrig, PlantConstants, STATE_NAMES, Wrench, euler_rates,
-    inertial_velocity_trig, rigid_body_derivatives, rigid_body_derivatives_trig,
+    AgentState, EulerTrig, PlantConstants, STATE_NAMES, Wrench, inertial_velocity_trig,
+    rigid_body_derivatives, rigid_body_derivatives_trig,
 };
-use crate::scenario::{ControllerSpec, Role, Scenario};
+use crate::scenario::{Role, Scenario};
 use serde::Serialize;
+use std::sync::Arc;
+use trace::AGENT_WIDTH;
+
+/// Why a simulation cannot be built.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum SimError {
+    /// An agent's controller refused its parameters.
+    #[error("agent `{agent}`: {source}")]
+    Controller {
+        /// Agent id.
+        agent: String,
+        /// What is wrong.
+        #[source]
+        source: ControlError,
+    },
+}
 
 /// Why a run stopped early.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -55,21 +80,12 @@ pub struct Outcome {
     pub steps: usize,
     /// Time reached [s].
     pub t_end: f64,
-    /// `None` if the run reached `t_final`.
+    /// `None` if the run reached `t_final` (or has not diverged so far).
     pub failure: Option<Failure>,
     /// Metrics up to `t_end`.
     pub metrics: Metrics,
-}
-
-enum Ctrl {
-    None,
-    OpenLoop {
-        rows: Vec<[f64; 5]>,
-        rotor: bool,
-        next: usize,
-    },
-    Leader(Box<Leader>),
-    Follower(Box<Follower>),
+    /// The trace sink's error, if it failed (the run stopped there).
+    pub trace_error: Option<TraceError>,
 }
 
 struct AgentRt {
@@ -78,7 +94,7 @@ struct AgentRt {
     state: AgentState,
     applied: Wrench,
     omega_cmd: [f64; 4],
-    ctrl: Ctrl,
+    ctrl: Box<dyn Controller>,
     role: Role,
     h_adapt: f64,
     /// Trigonometry of the current `state` (computed by the snapshot, reused
@@ -88,9 +104,21 @@ struct AgentRt {
     zero_offsets: bool,
 }
 
-/// A simulation built from a validated scenario.
-pub struct Simulation<'s> {
-    sc: &'s Scenario,
+/// Where a simulation is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Phase {
+    /// Not started: the trace sink has not been told the layout.
+    New,
+    /// Stepping.
+    Running,
+    /// Reached `t_final`, diverged, or the trace sink failed.
+    Done,
+}
+
+/// A simulation built from a validated scenario, streaming its trace to the
+/// sink `S` ([`NoTrace`] by default).
+pub struct Simulation<S: TraceSink = NoTrace> {
+    sc: Arc<Scenario>,
     agents: Vec<AgentRt>,
     ids: Vec<String>,
     team: Vec<ChannelSample>,
@@ -99,7 +127,13 @@ pub struct Simulation<'s> {
     metrics: MetricsAccumulator,
     control_samples: usize,
     step: usize,
-    trace: Option<Trace>,
+    phase: Phase,
+    failure: Option<Failure>,
+    trace_error: Option<TraceError>,
+    sink: S,
+    recording: bool,
+    /// One trace row of every agent, reused.
+    row: Vec<[f64; AGENT_WIDTH]>,
 }
 
 /// Whether a state passes every check of `Simulation::check` (the usual
@@ -129,30 +163,39 @@ fn channel_sample(s: &AgentState, trig: &EulerTrig) -> ChannelSample {
     }
 }
 
-impl<'s> Simulation<'s> {
-    /// Builds the runtime; `record` switches the trace on.
-    pub fn new(sc: &'s Scenario, record: bool) -> Result<Self, String> {
+impl Simulation<NoTrace> {
+    /// Builds the runtime without a trace.
+    ///
+    /// # Errors
+    /// [`SimError`] if a controller refuses its parameters.
+    pub fn new(sc: impl Into<Arc<Scenario>>) -> Result<Self, SimError> {
+        Simulation::with_sink(sc, NoTrace)
+    }
+}
+
+impl<S: TraceSink> Simulation<S> {
+    /// Builds the runtime with a trace sink that receives one row every
+    /// `record_every` steps and the last row.
+    ///
+    /// # Errors
+    /// [`SimError`] if a controller refuses its parameters.
+    pub fn with_sink(sc: impl Into<Arc<Scenario>>, sink: S) -> Result<Self, SimError> {
+        let sc: Arc<Scenario> = sc.into();
         let dtc = sc.sim.dt * sc.sim.control_every as f64;
         let mut agents = Vec::with_capacity(sc.agents.len());
         for a in &sc.agents {
             let mut state = [0.0; 16];
             state[..12].copy_from_slice(&a.initial);
-            let ctrl = match &a.controller {
-                ControllerSpec::None => Ctrl::None,
-                ControllerSpec::OpenLoop { rows, rotor } => Ctrl::OpenLoop {
-                    rows: rows.clone(),
-                    rotor: *rotor,
-                    next: 0,
-                },
-                ControllerSpec::Leader(cfg) => Ctrl::Leader(Box::new(
-                    Leader::new(cfg, dtc, a.vehicle.g)
-                        .map_err(|e| format!("agent `{}`: {e}", a.id))?,
-                )),
-                ControllerSpec::Follower(cfg) => Ctrl::Follower(Box::new(
-                    Follower::new(cfg, dtc, a.vehicle.m, a.vehicle.g)
-                        .map_err(|e| format!("agent `{}`: {e}", a.id))?,
-                )),
-            };
+            let ctrl = a
+                .controller
+                .build(&BuildContext {
+                    dt: dtc,
+                    vehicle: &a.vehicle,
+                })
+                .map_err(|source| SimError::Controller {
+                    agent: a.id.clone(),
+                    source,
+                })?;
             agents.push(AgentRt {
                 plant: PlantConstants::new(&a.vehicle),
                 vehicle: a.vehicle.clone(),
@@ -183,18 +226,27 @@ impl<'s> Simulation<'s> {
                 None
             });
         let n = agents.len();
-        let rows = sc.sim.steps / sc.sim.record_every + 2;
+        let recording = sink.enabled();
         let mut sim = Simulation {
-            sc,
-            agents,
             team: vec![ChannelSample::default(); n],
             graph_idx: 0,
             heading: HeadingTracker::new(sc.formation_frame),
             metrics: MetricsAccumulator::new(sc.metrics.clone(), team_idx, reference, n),
             control_samples: 0,
             step: 0,
-            trace: record.then(|| Trace::new(&ids, rows)),
+            phase: Phase::New,
+            failure: None,
+            trace_error: None,
+            sink,
+            recording,
+            row: if recording {
+                vec![[0.0; AGENT_WIDTH]; n]
+            } else {
+                Vec::new()
+            },
+            agents,
             ids,
+            sc,
         };
         sim.reset_controllers();
         Ok(sim)
@@ -202,15 +254,32 @@ impl<'s> Simulation<'s> {
 
     fn reset_controllers(&mut self) {
         self.snapshot(0.0);
+        let graph = self.sc.graphs.first().map(|g| &g.1);
         for (i, a) in self.agents.iter_mut().enumerate() {
-            let att = [a.state[3], a.state[4], a.state[5]];
-            let rates = euler_rates(&a.state);
-            match &mut a.ctrl {
-                Ctrl::Leader(l) => l.reset(0.0, &self.team[i], att, rates),
-                Ctrl::Follower(f) => f.reset(att, rates),
-                _ => {}
-            }
+            let view = TeamView::new(i, &self.team, graph, self.sc.leader, self.sc.formation_law);
+            let own = OwnView {
+                t: 0.0,
+                state: &a.state,
+                att: [a.state[3], a.state[4], a.state[5]],
+                psi_sin_cos: crate::math::sin_cos(a.state[5]),
+            };
+            a.ctrl.reset(&view, &own);
         }
+    }
+
+    /// The scenario.
+    pub fn scenario(&self) -> &Arc<Scenario> {
+        &self.sc
+    }
+
+    /// The trace sink.
+    pub fn sink(&self) -> &S {
+        &self.sink
+    }
+
+    /// The trace sink, taken out of the simulation.
+    pub fn into_sink(self) -> S {
+        self.sink
     }
 
     /// Agent ids in order.
@@ -218,9 +287,67 @@ impl<'s> Simulation<'s> {
         &self.ids
     }
 
-    /// Current state of agent `i`.
+    /// Current state of agent `i`: the 12 rigid-body states of Eq. (1)
+    /// `[x y z φ θ ψ u v w p q r]` and the 4 rotor speeds.
     pub fn state(&self, i: usize) -> &AgentState {
         &self.agents[i].state
+    }
+
+    /// Current states of all agents, in scenario order.
+    pub fn states(&self) -> impl ExactSizeIterator<Item = &AgentState> {
+        self.agents.iter().map(|a| &a.state)
+    }
+
+    /// The wrench applied to agent `i` over the current control period.
+    pub fn applied(&self, i: usize) -> &Wrench {
+        &self.agents[i].applied
+    }
+
+    /// Number of agents.
+    pub fn len(&self) -> usize {
+        self.agents.len()
+    }
+
+    /// Whether the scenario has no agents (never, for a validated one).
+    pub fn is_empty(&self) -> bool {
+        self.agents.is_empty()
+    }
+
+    /// Steps completed.
+    pub fn steps_done(&self) -> usize {
+        self.step
+    }
+
+    /// Current time [s] (steps completed × dt).
+    pub fn time(&self) -> f64 {
+        self.step as f64 * self.sc.sim.dt
+    }
+
+    /// Whether the run is over: `t_final` reached, diverged, or the trace
+    /// sink failed.
+    pub fn is_done(&self) -> bool {
+        self.phase == Phase::Done
+    }
+
+    /// The divergence that stopped the run, if any.
+    pub fn failure(&self) -> Option<&Failure> {
+        self.failure.as_ref()
+    }
+
+    /// The metrics so far.
+    pub fn metrics(&self) -> Metrics {
+        self.metrics.finish(&self.ids, self.control_samples)
+    }
+
+    /// The outcome so far (final once [`Simulation::is_done`]).
+    pub fn outcome(&self) -> Outcome {
+        Outcome {
+            steps: self.step,
+            t_end: self.time(),
+            failure: self.failure.clone(),
+            metrics: self.metrics(),
+            trace_error: self.trace_error.clone(),
+        }
     }
 
     /// Fills the team snapshot at time t: channels and formation offsets.
@@ -253,49 +380,25 @@ impl<'s> Simulation<'s> {
         while self.graph_idx + 1 < graphs.len() && t >= graphs[self.graph_idx + 1].0 {
             self.graph_idx += 1;
         }
-        let law = self.sc.formation_law;
-        let leader = self.sc.leader;
+        let graph = graphs.get(self.graph_idx).map(|g| &g.1);
+        let (law, leader) = (self.sc.formation_law, self.sc.leader);
         for i in 0..self.agents.len() {
             let a = &mut self.agents[i];
-            let att = [a.state[3], a.state[4], a.state[5]];
-            // (sin ψ, cos ψ) from the snapshot just taken.
-            let psi_sc = a
-                .trig
-                .map_or_else(|| crate::math::sin_cos(a.state[5]), |tr| tr.psi_sin_cos());
-            let mut rotor_cmd: Option<[f64; 4]> = None;
-            let demand = match &mut a.ctrl {
-                Ctrl::None => Wrench::default(),
-                Ctrl::OpenLoop { rows, rotor, next } => {
-                    while *next < rows.len() && rows[*next][0] <= t + 1e-12 {
-                        *next += 1;
-                    }
-                    if *next == 0 {
-                        Wrench::default()
-                    } else {
-                        let r = rows[*next - 1];
-                        if *rotor {
-                            rotor_cmd = Some([r[1], r[2], r[3], r[4]]);
-                            let sq = [r[1] * r[1], r[2] * r[2], r[3] * r[3], r[4] * r[4]];
-                            mix(&a.vehicle, &sq)
-                        } else {
-                            Wrench {
-                                ft: r[1],
-                                tau: [r[2], r[3], r[4]],
-                            }
-                        }
-                    }
-                }
-                Ctrl::Leader(l) => l.update_sc(t, &self.team[i], att, psi_sc),
-                Ctrl::Follower(f) => {
-                    let g = &graphs[self.graph_idx].1;
-                    let w = f.update_sc(g, i, &self.team, law, att, psi_sc);
-                    if let Some(l) = leader {
-                        let (me, lt) = (&self.team[i], &self.team[l]);
-                        let target: [f64; 4] =
-                            std::array::from_fn(|c| lt.q[c] - lt.rho[c] + me.rho[c]);
-                        f.set_target(target);
-                    }
-                    w
+            let view = TeamView::new(i, &self.team, graph, leader, law);
+            let own = OwnView {
+                t,
+                state: &a.state,
+                att: [a.state[3], a.state[4], a.state[5]],
+                // (sin ψ, cos ψ) from the snapshot just taken.
+                psi_sin_cos: a
+                    .trig
+                    .map_or_else(|| crate::math::sin_cos(a.state[5]), |tr| tr.psi_sin_cos()),
+            };
+            let (demand, rotor_cmd) = match a.ctrl.update(&view, &own) {
+                Command::Wrench(w) => (w, None),
+                Command::RotorSpeeds(o) => {
+                    let sq = [o[0] * o[0], o[1] * o[1], o[2] * o[2], o[3] * o[3]];
+                    (mix(&a.vehicle, &sq), Some(o))
                 }
             };
             let v = &a.vehicle;
@@ -322,22 +425,27 @@ impl<'s> Simulation<'s> {
         self.metrics.sample(t, &self.team);
     }
 
-    fn record(&mut self, t: f64) {
-        let Some(trace) = &mut self.trace else { return };
-        trace.data.push(t);
-        for (i, a) in self.agents.iter().enumerate() {
-            trace.data.extend_from_slice(&a.state[..12]);
-            trace.data.push(a.applied.ft);
-            trace.data.extend_from_slice(&a.applied.tau);
-            trace.data.extend_from_slice(&a.state[12..16]);
-            trace.data.push(-a.state[2]);
-            let r = match &a.ctrl {
-                Ctrl::Leader(l) => l.references(),
-                Ctrl::Follower(f) => f.target(),
-                _ => [f64::NAN; 4],
-            };
-            let _ = i;
-            trace.data.extend_from_slice(&r);
+    /// Hands one row at time t to the trace sink; stops the run if it fails.
+    fn record(&mut self, t: f64, last: bool) {
+        if !self.recording || self.trace_error.is_some() {
+            return;
+        }
+        for (a, row) in self.agents.iter().zip(&mut self.row) {
+            row[..12].copy_from_slice(&a.state[..12]);
+            row[12] = a.applied.ft;
+            row[13..16].copy_from_slice(&a.applied.tau);
+            row[16..20].copy_from_slice(&a.state[12..16]);
+            row[20] = -a.state[2];
+            row[21..25].copy_from_slice(&a.ctrl.targets());
+        }
+        let row = TraceRow {
+            t,
+            agents: &self.row,
+            last,
+        };
+        if let Err(e) = self.sink.row(&row) {
+            self.trace_error = Some(e);
+            self.phase = Phase::Done;
         }
     }
 
@@ -485,49 +593,94 @@ impl<'s> Simulation<'s> {
         None
     }
 
-    /// Runs to `t_final` (or the first divergence).
-    pub fn run(&mut self) -> Outcome {
-        let s = &self.sc.sim;
-        let (dt, steps, ce, re) = (s.dt, s.steps, s.control_every, s.record_every);
-        let mut failure = None;
-        // (The integer divisions of the two modulos cost more than a branch.)
-        let recording = self.trace.is_some();
-        while self.step < steps {
-            let t = self.step as f64 * dt;
-            if ce == 1 || self.step.is_multiple_of(ce) {
-                self.control(t);
-            }
-            if recording && self.step.is_multiple_of(re) {
-                self.record(t);
-            }
-            if let Some(f) = self.integrate(t) {
-                // Keep the last good state in the trace (once).
-                if !self.step.is_multiple_of(re) {
-                    self.record(t);
-                }
-                failure = Some(f);
-                break;
-            }
-            self.step += 1;
+    /// Tells the sink the layout before the first step.
+    fn start(&mut self) {
+        if self.phase != Phase::New {
+            return;
         }
-        let t_end = self.step as f64 * dt;
-        if failure.is_none() {
+        self.phase = Phase::Running;
+        if self.recording
+            && let Err(e) = self.sink.begin(&self.ids)
+        {
+            self.trace_error = Some(e);
+            self.phase = Phase::Done;
+        }
+    }
+
+    /// Ends the run: the final sample and row, and the sink's finish.
+    fn end(&mut self) {
+        let t_end = self.time();
+        if self.failure.is_none() && self.trace_error.is_none() {
             self.snapshot(t_end);
             self.metrics.sample(t_end, &self.team);
             // The final state is always the last row, also when t_final is
             // not a multiple of record_every.
-            self.record(t_end);
+            self.record(t_end, true);
         }
-        Outcome {
-            steps: self.step,
-            t_end,
-            failure,
-            metrics: self.metrics.finish(&self.ids, self.control_samples),
+        if self.recording
+            && self.trace_error.is_none()
+            && let Err(e) = self.sink.finish()
+        {
+            self.trace_error = Some(e);
         }
+        self.phase = Phase::Done;
     }
 
-    /// The trace (if recording), taken out of the simulation.
-    pub fn take_trace(&mut self) -> Option<Trace> {
-        self.trace.take()
+    /// Advances one integration step (control and trace where due); returns
+    /// whether the run goes on. At `t_final` the final sample and row are
+    /// taken; after a divergence the last good state is the last row.
+    pub fn step(&mut self) -> bool {
+        self.start();
+        if self.phase == Phase::Done {
+            return false;
+        }
+        let s = &self.sc.sim;
+        let (dt, steps, ce, re) = (s.dt, s.steps, s.control_every, s.record_every);
+        if self.step < steps {
+            let t = self.step as f64 * dt;
+            // (The integer divisions of the two modulos cost more than a branch.)
+            if ce == 1 || self.step.is_multiple_of(ce) {
+                self.control(t);
+            }
+            let recorded = self.recording && self.step.is_multiple_of(re);
+            if recorded {
+                self.record(t, false);
+            }
+            if let Some(f) = self.integrate(t) {
+                // Keep the last good state in the trace (once).
+                if !recorded {
+                    self.record(t, true);
+                }
+                self.failure = Some(f);
+                self.end();
+                return false;
+            }
+            self.step += 1;
+        }
+        if self.step >= steps {
+            self.end();
+            return false;
+        }
+        self.phase == Phase::Running
+    }
+
+    /// Steps until the time reaches `t` (or the run ends); returns whether
+    /// the run goes on.
+    pub fn advance_to(&mut self, t: f64) -> bool {
+        let dt = self.sc.sim.dt;
+        // Steps whose start lies before t (a tolerance for k·dt rounding).
+        let target = ((t / dt) - 1e-9).ceil().max(0.0);
+        while (self.step as f64) < target {
+            if !self.step() {
+                return false;
+            }
+        }
+        !self.is_done()
+    }
+
+    /// Runs to `t_final` (or the first divergence).
+    pub fn run(&mut self) -> Outcome {
+        while self.step() {}
+        self.outcome()
     }
 }

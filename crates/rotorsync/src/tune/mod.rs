@@ -18,8 +18,8 @@
 pub mod optim;
 pub mod path;
 
-use crate::metrics::Metrics;
 use crate::metrics::opi::OpiWeights;
+use crate::metrics::{MetricKey, Metrics};
 use crate::scenario::{ScenarioError, from_value, parse_toml, with_defaults};
 use crate::{Scenario, Simulation};
 use optim::{CmaEsConfig, DeConfig, GaConfig, OptimizerConfig};
@@ -310,6 +310,8 @@ pub struct TuningProblem {
     base_name: String,
     base_scenario: Scenario,
     fingerprint: String,
+    /// The objective's metric paths, resolved at load (one per term).
+    metric_keys: Vec<MetricKey>,
 }
 
 /// FNV-1a (64 bit) of a text, as 16 hex digits: an identity for checkpoints,
@@ -498,12 +500,12 @@ pub fn override_optimizer(
 
 /// The metrics of `sc` without running it: a zero-length run, used to check
 /// metric paths against the scenario's agents and pairs.
-fn metrics_skeleton(sc: &Scenario) -> Result<serde_json::Value, String> {
+fn metrics_skeleton(sc: &Scenario) -> Result<Metrics, String> {
     let mut s = sc.clone();
     s.sim.steps = 0;
     s.metrics.settle_time = 0.0;
-    let mut sim = Simulation::new(&s, false)?;
-    serde_json::to_value(sim.run().metrics).map_err(|e| e.to_string())
+    let mut sim = Simulation::new(s).map_err(|e| e.to_string())?;
+    Ok(sim.run().metrics)
 }
 
 impl TuningProblem {
@@ -654,12 +656,10 @@ impl TuningProblem {
         };
         let skeleton = metrics_skeleton(&base_scenario)
             .map_err(|r| ScenarioError::field("scenario", format!("cannot be simulated: {r}")))?;
+        let mut metric_keys = Vec::new();
         match &objective {
             Objective::Opi { weights } => {
-                let pairs = skeleton
-                    .get("pairs")
-                    .and_then(|p| p.as_array())
-                    .map_or(0, Vec::len);
+                let pairs = skeleton.pairs.len();
                 if pairs == 0 {
                     return Err(ScenarioError::field(
                         "objective.kind",
@@ -681,8 +681,10 @@ impl TuningProblem {
                 }
                 for (k, term) in terms.iter().enumerate() {
                     let f = format!("objective.terms[{k}]");
-                    path::json_number(&skeleton, &term.metric)
-                        .map_err(|r| ScenarioError::field(format!("{f}.metric"), r))?;
+                    metric_keys.push(
+                        MetricKey::resolve(&term.metric, &skeleton)
+                            .map_err(|r| ScenarioError::field(format!("{f}.metric"), r))?,
+                    );
                     if !term.weight.is_finite() {
                         return Err(
                             ScenarioError::field(format!("{f}.weight"), "must be finite").into(),
@@ -748,6 +750,7 @@ impl TuningProblem {
             base_name,
             base_scenario,
             fingerprint,
+            metric_keys,
         })
     }
 
@@ -913,7 +916,7 @@ impl TuningProblem {
     fn evaluate_scenario(&self, sc: &Scenario, values: Vec<f64>) -> Evaluation {
         let t_final = sc.sim.t_final;
         let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            Simulation::new(sc, false).map(|mut s| s.run())
+            Simulation::new(sc.clone()).map(|mut s| s.run())
         }));
         let outcome = match run {
             Ok(Ok(o)) => o,
@@ -970,10 +973,9 @@ impl TuningProblem {
                 crate::metrics::opi::opi(&m.iae_table(), weights).map_err(|e| e.to_string())?
             }
             Objective::Metrics { terms } => {
-                let json = serde_json::to_value(m).map_err(|e| e.to_string())?;
                 let mut sum = 0.0;
-                for term in terms {
-                    let v = match path::json_number(&json, &term.metric)? {
+                for (term, key) in terms.iter().zip(&self.metric_keys) {
+                    let v = match key.get(m)? {
                         Some(v) => v,
                         None => term
                             .missing

@@ -12,7 +12,7 @@ pub fn scenario(src: &str, name: &str) -> Scenario {
 }
 
 /// The 12 rigid-body states of each agent of `sim` (`n` agents).
-pub fn rigid_states(sim: &Simulation, n: usize) -> Vec<[f64; 12]> {
+pub fn rigid_states<S: rotorsync::sim::TraceSink>(sim: &Simulation<S>, n: usize) -> Vec<[f64; 12]> {
     (0..n)
         .map(|i| {
             let mut s = [0.0; 12];
@@ -25,10 +25,10 @@ pub fn rigid_states(sim: &Simulation, n: usize) -> Vec<[f64; 12]> {
 /// Runs `sc` with a trace: the outcome, the trace and the final rigid-body
 /// states of every agent. A failure is returned, not asserted.
 pub fn run_traced(sc: &Scenario) -> (Outcome, Trace, Vec<[f64; 12]>) {
-    let mut sim = Simulation::new(sc, true).expect("simulation builds");
+    let mut sim = Simulation::with_sink(sc.clone(), Trace::new()).expect("simulation builds");
     let out = sim.run();
     let finals = rigid_states(&sim, sc.agents.len());
-    (out, sim.take_trace().expect("trace was requested"), finals)
+    (out, sim.into_sink(), finals)
 }
 
 /// Trace column `name`, or a panic that lists the columns there are.

@@ -1,0 +1,198 @@
+//! The controller kinds a scenario file can name (`kind = "…"` in an agent's
+//! `[agents.controller]` table), in one list.
+//!
+//! Each kind is a configuration type implementing [`ControllerConfig`] (its
+//! file key, default role, parsing and validation, and how it builds its
+//! runtime [`Controller`]). The [`controllers!`] invocation at the end of this
+//! file turns the list into the [`ControllerSpec`] enum and its dispatch.
+//!
+//! Adding a controller: write its file in `control/` (the runtime type
+//! implementing [`Controller`], the configuration implementing
+//! [`ControllerConfig`]), then add one line to the list below.
+
+use super::controller::{BuildContext, Controller, Idle};
+use super::iadrc::ControlError;
+use super::{CommandLimits, ConsensusGains, FollowerConfig, IadrcParams, LeaderConfig};
+use crate::control::open_loop::OpenLoopConfig;
+use crate::scenario::{Role, ScenarioError};
+
+/// What parsing a controller table needs from the rest of the scenario.
+#[derive(Clone, Copy, Debug)]
+pub struct ParseContext<'a> {
+    /// Path of the table in the file, e.g. `agents[1].controller`.
+    pub field: &'a str,
+    /// Control period [s].
+    pub dt: f64,
+    /// The scenario's shared `[consensus]` gains (the followers' default).
+    pub consensus: &'a ConsensusGains,
+}
+
+/// A controller kind: its configuration as validated from a file.
+pub trait ControllerConfig: Sized {
+    /// The value of `kind` that selects it.
+    const KIND: &'static str;
+    /// The role of an agent with this controller when the file gives none
+    /// (a kind whose default is [`Role::Follower`] needs role follower).
+    const DEFAULT_ROLE: Role;
+    /// Parses and validates the table (without `kind`); errors name the field.
+    fn parse(table: toml::Table, ctx: &ParseContext<'_>) -> Result<Self, ScenarioError>;
+    /// A short description, e.g. `leader (NLPID + IADRC cascade)`.
+    fn describe(&self) -> &'static str;
+    /// The runtime controller.
+    fn build(&self, ctx: &BuildContext<'_>) -> Result<Box<dyn Controller>, ControlError>;
+}
+
+/// Generates [`ControllerSpec`] (one variant per kind plus `None`) and its
+/// dispatch from the list of kinds.
+macro_rules! controllers {
+    ($($variant:ident($config:ty)),+ $(,)?) => {
+        /// The controller of one agent, as validated from the file.
+        #[derive(Clone, Debug, PartialEq)]
+        pub enum ControllerSpec {
+            /// No controller: zero thrust and torques.
+            None,
+            $(
+                #[doc = concat!("`kind = \"", stringify!($variant), "\"`: see [`", stringify!($config), "`].")]
+                $variant(Box<$config>),
+            )+
+        }
+
+        impl ControllerSpec {
+            /// The file keys of all kinds, in list order.
+            pub const KINDS: &'static [&'static str] = &[$(<$config as ControllerConfig>::KIND),+];
+
+            /// Parses the table of kind `kind`; `None` for an unknown kind.
+            pub fn parse(
+                kind: &str,
+                table: toml::Table,
+                ctx: &ParseContext<'_>,
+            ) -> Option<Result<Self, ScenarioError>> {
+                $(
+                    if kind == <$config as ControllerConfig>::KIND {
+                        return Some(
+                            <$config as ControllerConfig>::parse(table, ctx)
+                                .map(|c| ControllerSpec::$variant(Box::new(c))),
+                        );
+                    }
+                )+
+                None
+            }
+
+            /// Short name of the kind.
+            pub fn kind(&self) -> &'static str {
+                match self {
+                    ControllerSpec::None => "none",
+                    $(ControllerSpec::$variant(c) => c.describe(),)+
+                }
+            }
+
+            /// The role an agent with this controller takes by default.
+            pub fn default_role(&self) -> Role {
+                match self {
+                    ControllerSpec::None => Role::Solo,
+                    $(ControllerSpec::$variant(_) => <$config as ControllerConfig>::DEFAULT_ROLE,)+
+                }
+            }
+
+            /// The runtime controller.
+            pub fn build(&self, ctx: &BuildContext<'_>) -> Result<Box<dyn Controller>, ControlError> {
+                match self {
+                    ControllerSpec::None => Ok(Box::new(Idle)),
+                    $(ControllerSpec::$variant(c) => c.build(ctx),)+
+                }
+            }
+        }
+    };
+}
+
+controllers! {
+    OpenLoop(OpenLoopConfig),
+    Leader(LeaderConfig),
+    Follower(FollowerConfig),
+}
+
+impl ControllerSpec {
+    /// Parses an agent's `controller` table (with its `kind`).
+    pub fn from_table(
+        mut table: toml::Table,
+        ctx: &ParseContext<'_>,
+    ) -> Result<Self, ScenarioError> {
+        let cp = ctx.field;
+        let kind = match table.remove("kind") {
+            Some(toml::Value::String(s)) => s,
+            Some(_) => {
+                return Err(ScenarioError::field(
+                    format!("{cp}.kind"),
+                    "must be a string",
+                ));
+            }
+            None => {
+                return Err(ScenarioError::field(
+                    format!("{cp}.kind"),
+                    format!("missing: one of {}", Self::KINDS.join(", ")),
+                ));
+            }
+        };
+        Self::parse(&kind, table, ctx).unwrap_or_else(|| {
+            let (last, rest) = Self::KINDS.split_last().expect("at least one kind");
+            Err(ScenarioError::field(
+                format!("{cp}.kind"),
+                format!(
+                    "unknown kind `{kind}`, expected {} or {last}",
+                    rest.join(", ")
+                ),
+            ))
+        })
+    }
+}
+
+/// Checks command limits, naming `prefix.limits.<field>`.
+pub(crate) fn check_limits(l: &CommandLimits, prefix: &str) -> Result<(), ScenarioError> {
+    l.validate()
+        .map_err(|(f, r)| ScenarioError::field(format!("{prefix}.limits.{f}"), r))
+}
+
+/// Maps a controller-parameter error to the field it names in the file.
+pub(crate) fn control_field(e: ControlError, cp: &str, channel: &str) -> ScenarioError {
+    match e {
+        ControlError::InvalidParameter {
+            name,
+            value,
+            requirement,
+        } => {
+            let rest = name
+                .strip_prefix("iadrc.")
+                .map_or(name.clone(), |r| format!("{channel}.{r}"));
+            ScenarioError::field(
+                format!("{cp}.{rest}"),
+                format!("is {value}, must be {requirement}"),
+            )
+        }
+        other => ScenarioError::field(format!("{cp}.{channel}"), other.to_string()),
+    }
+}
+
+/// Builds each IADRC channel once to check its parameters.
+pub(crate) fn check_iadrc(
+    channels: &[(&str, &IadrcParams)],
+    dtc: f64,
+    cp: &str,
+) -> Result<(), ScenarioError> {
+    for (ch, p) in channels {
+        crate::control::Iadrc::new(p, dtc).map_err(|e| control_field(e, cp, ch))?;
+    }
+    Ok(())
+}
+
+/// Checks that the eight consensus gains are finite, naming `prefix.<gain>`.
+pub(crate) fn check_gains(g: &ConsensusGains, prefix: &str) -> Result<(), ScenarioError> {
+    for (name, v) in ConsensusGains::NAMES.iter().zip(g.as_array()) {
+        if !v.is_finite() {
+            return Err(ScenarioError::field(
+                format!("{prefix}.{name}"),
+                format!("must be finite, got {v}"),
+            ));
+        }
+    }
+    Ok(())
+}
