@@ -220,3 +220,91 @@ fn help_works_for_every_subcommand() {
         assert!(o.status.success(), "help {sub}");
     }
 }
+
+#[test]
+fn run_streams_a_selected_trace() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (all, part) = (tmp.path().join("all"), tmp.path().join("part"));
+    let scenario = repo("scenarios/paper/consensus.toml");
+    rotorsync()
+        .arg("run")
+        .arg(&scenario)
+        .arg("--out")
+        .arg(&all)
+        .assert()
+        .success();
+    rotorsync()
+        .arg("run")
+        .arg(&scenario)
+        .args(["--trace-agents", "F1,L", "--trace-columns", "x,psi_ref"])
+        .args(["--trace-every", "10", "--out"])
+        .arg(&part)
+        .assert()
+        .success();
+    let (h_all, r_all) = read_csv(&all.join("trace.csv"));
+    let (h, r) = read_csv(&part.join("trace.csv"));
+    assert_eq!(h, ["t", "F1.x", "F1.psi_ref", "L.x", "L.psi_ref"]);
+    // One row in ten, and the final row.
+    let want: Vec<usize> = (0..r_all.len())
+        .step_by(10)
+        .chain(std::iter::once(r_all.len() - 1))
+        .collect::<std::collections::BTreeSet<_>>()
+        .into_iter()
+        .collect();
+    assert_eq!(r.len(), want.len());
+    for name in &h {
+        let full = column(&h_all, &r_all, name);
+        let sel = column(&h, &r, name);
+        let picked: Vec<f64> = want.iter().map(|&k| full[k]).collect();
+        assert_eq!(
+            sel.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            picked.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            "{name}"
+        );
+    }
+    // The summary does not depend on the trace selection.
+    let strip = |p: &Path| {
+        let mut v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
+        let o = v.as_object_mut().unwrap();
+        o.remove("wall_time_s");
+        o.remove("agent_steps_per_s");
+        v
+    };
+    assert_eq!(
+        strip(&all.join("summary.json")),
+        strip(&part.join("summary.json"))
+    );
+}
+
+#[test]
+fn run_refuses_a_bad_trace_selection_before_running() {
+    for (flag, value, says) in [
+        (
+            "--trace-agents",
+            "L,nobody",
+            "--trace-agents: no agent `nobody`",
+        ),
+        (
+            "--trace-columns",
+            "x,speed",
+            "--trace-columns: no trace column `speed`",
+        ),
+        ("--trace-every", "0", "--trace-every: the record period"),
+    ] {
+        let tmp = tempfile::tempdir().unwrap();
+        let out = tmp.path().join("o");
+        let o = rotorsync()
+            .arg("run")
+            .arg(repo("scenarios/paper/consensus.toml"))
+            .args([flag, value, "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(2), "{flag}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(says), "{flag}: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(!out.exists(), "{flag}: output written before the refusal");
+    }
+}

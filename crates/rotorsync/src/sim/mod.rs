@@ -254,17 +254,31 @@ impl<S: TraceSink> Simulation<S> {
 
     fn reset_controllers(&mut self) {
         self.snapshot(0.0);
-        let graph = self.sc.graphs.first().map(|g| &g.1);
-        for (i, a) in self.agents.iter_mut().enumerate() {
-            let view = TeamView::new(i, &self.team, graph, self.sc.leader, self.sc.formation_law);
-            let own = OwnView {
-                t: 0.0,
-                state: &a.state,
-                att: [a.state[3], a.state[4], a.state[5]],
-                psi_sin_cos: crate::math::sin_cos(a.state[5]),
-            };
-            a.ctrl.reset(&view, &own);
+        for i in 0..self.agents.len() {
+            self.reset_controller(i, 0.0);
         }
+    }
+
+    /// Resets agent `i`'s controller at time t from the last team snapshot.
+    fn reset_controller(&mut self, i: usize, t: f64) {
+        let graph = self.sc.graphs.get(self.graph_idx).map(|g| &g.1);
+        let a = &mut self.agents[i];
+        let view = TeamView::new(i, &self.team, graph, self.sc.leader, self.sc.formation_law);
+        let own = OwnView {
+            t,
+            state: &a.state,
+            att: [a.state[3], a.state[4], a.state[5]],
+            psi_sin_cos: crate::math::sin_cos(a.state[5]),
+        };
+        a.ctrl.reset(&view, &own);
+    }
+
+    /// Replaces agent `i`'s controller (a controller from outside the
+    /// scenario file, e.g. a user's own through the [`Controller`] seam) and
+    /// resets it: its team view is the last control instant's snapshot.
+    pub fn set_controller(&mut self, i: usize, ctrl: Box<dyn Controller>) {
+        self.agents[i].ctrl = ctrl;
+        self.reset_controller(i, self.time());
     }
 
     /// The scenario.
@@ -645,6 +659,10 @@ impl<S: TraceSink> Simulation<S> {
             let recorded = self.recording && self.step.is_multiple_of(re);
             if recorded {
                 self.record(t, false);
+                if self.phase == Phase::Done {
+                    // The sink failed: stop before this step.
+                    return false;
+                }
             }
             if let Some(f) = self.integrate(t) {
                 // Keep the last good state in the trace (once).
