@@ -5,6 +5,7 @@ use super::load_scenario;
 use crate::error::CliResult;
 use rotorsync::control::ConsensusGains;
 use rotorsync::graph::{Complex64, ModeModel};
+use rotorsync::Channel;
 use rotorsync::scenario::{ControllerSpec, Role, Scenario};
 use std::fmt::Write;
 use std::path::Path;
@@ -138,22 +139,22 @@ pub fn describe(sc: &Scenario) -> String {
             let k: &ConsensusGains = &cfg.gains;
             let models = [
                 (
-                    "x",
+                    Channel::X.name(),
                     ModeModel::translational(k.k_x, k.K_x),
                     "s² + k_x s + K_x λ",
                 ),
                 (
-                    "y",
+                    Channel::Y.name(),
                     ModeModel::translational(k.k_y, k.K_y),
                     "s² + k_y s + K_y λ",
                 ),
                 (
-                    "altitude",
+                    Channel::Altitude.name(),
                     ModeModel::altitude(k.K_z1, k.K_z2, f.vehicle.m),
                     "s² + (K_z2 λ/m) s + K_z1 λ/m",
                 ),
                 (
-                    "psi",
+                    Channel::Psi.name(),
                     ModeModel::yaw(k.K_psi1, k.K_psi2, f.vehicle.izz),
                     "s² + (K_ψ2 λ/I_zz) s + K_ψ1 λ/I_zz",
                 ),

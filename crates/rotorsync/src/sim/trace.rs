@@ -422,3 +422,16 @@ pub fn settled_after(times: &[f64], values: &[f64], tol: f64) -> Option<f64> {
         Some(_) => None,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn channel_columns_come_from_the_channel_table() {
+        for c in Channel::ALL {
+            assert!(AGENT_COLUMNS.contains(&c.name()), "{c}");
+            assert!(AGENT_COLUMNS.contains(&c.reference_column()), "{c}");
+        }
+    }
+}
