@@ -119,20 +119,6 @@ impl<S: TraceSink> TraceSink for Option<S> {
     }
 }
 
-impl<S: TraceSink + ?Sized> TraceSink for &mut S {
-    fn enabled(&self) -> bool {
-        (**self).enabled()
-    }
-    fn begin(&mut self, ids: &[String]) -> Result<(), TraceError> {
-        (**self).begin(ids)
-    }
-    fn row(&mut self, row: &TraceRow<'_>) -> Result<(), TraceError> {
-        (**self).row(row)
-    }
-    fn finish(&mut self) -> Result<(), TraceError> {
-        (**self).finish()
-    }
-}
 
 /// Which part of the trace a sink keeps: agents, per-agent columns, and a
 /// record period in rows (every `every`-th row the simulation produces, and
