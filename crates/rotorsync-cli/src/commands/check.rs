@@ -3,9 +3,9 @@
 
 use super::load_scenario;
 use crate::error::CliResult;
+use rotorsync::Channel;
 use rotorsync::control::ConsensusGains;
 use rotorsync::graph::{Complex64, ModeModel};
-use rotorsync::Channel;
 use rotorsync::scenario::{ControllerSpec, Role, Scenario};
 use std::fmt::Write;
 use std::path::Path;

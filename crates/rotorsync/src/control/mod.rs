@@ -9,10 +9,18 @@ pub mod leso;
 pub mod nlpid;
 
 pub mod controller;
+pub mod registry;
+
+// The controller kinds: one module each, and one line each in the list below.
 pub mod follower;
 pub mod leader;
 pub mod open_loop;
-pub mod registry;
+
+registry::controllers! {
+    OpenLoop(OpenLoopConfig),
+    Leader(LeaderConfig),
+    Follower(FollowerConfig),
+}
 
 pub use controller::{BuildContext, Command, Controller, Idle, OwnView, TeamView};
 pub use follower::{ConsensusGains, Follower, FollowerConfig};
@@ -22,7 +30,7 @@ pub use iadrc::{Iadrc, IadrcParams};
 pub use leader::{Leader, LeaderConfig};
 pub use nlpid::{Nlpid, NlpidParams};
 pub use open_loop::{OpenLoop, OpenLoopConfig};
-pub use registry::{ControllerConfig, ControllerSpec, ParseContext};
+pub use registry::{ControllerConfig, ParseContext};
 
 use serde::{Deserialize, Serialize};
 

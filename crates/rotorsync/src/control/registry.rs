@@ -3,17 +3,17 @@
 //!
 //! Each kind is a configuration type implementing [`ControllerConfig`] (its
 //! file key, default role, parsing and validation, and how it builds its
-//! runtime [`Controller`]). The [`controllers!`] invocation at the end of this
-//! file turns the list into the [`ControllerSpec`] enum and its dispatch.
+//! runtime [`Controller`]). The `controllers!` invocation in `control/mod.rs`
+//! turns the list of kinds into the [`ControllerSpec`] enum and its dispatch.
 //!
 //! Adding a controller: write its file in `control/` (the runtime type
 //! implementing [`Controller`], the configuration implementing
-//! [`ControllerConfig`]), then add one line to the list below.
+//! [`ControllerConfig`]), then in `control/mod.rs` declare the module and add
+//! one line to the `controllers!` list.
 
-use super::controller::{BuildContext, Controller, Idle};
+use super::controller::{BuildContext, Controller};
 use super::iadrc::ControlError;
-use super::{CommandLimits, ConsensusGains, FollowerConfig, IadrcParams, LeaderConfig};
-use crate::control::open_loop::OpenLoopConfig;
+use super::{CommandLimits, ConsensusGains, ControllerSpec, IadrcParams};
 use crate::scenario::{Role, ScenarioError};
 
 /// What parsing a controller table needs from the rest of the scenario.
@@ -43,7 +43,7 @@ pub trait ControllerConfig: Sized {
 }
 
 /// Generates [`ControllerSpec`] (one variant per kind plus `None`) and its
-/// dispatch from the list of kinds.
+/// dispatch from the list of kinds (invoked once, in `control/mod.rs`).
 macro_rules! controllers {
     ($($variant:ident($config:ty)),+ $(,)?) => {
         /// The controller of one agent, as validated from the file.
@@ -59,18 +59,18 @@ macro_rules! controllers {
 
         impl ControllerSpec {
             /// The file keys of all kinds, in list order.
-            pub const KINDS: &'static [&'static str] = &[$(<$config as ControllerConfig>::KIND),+];
+            pub const KINDS: &'static [&'static str] = &[$(<$config as $crate::control::ControllerConfig>::KIND),+];
 
             /// Parses the table of kind `kind`; `None` for an unknown kind.
             pub fn parse(
                 kind: &str,
                 table: toml::Table,
-                ctx: &ParseContext<'_>,
-            ) -> Option<Result<Self, ScenarioError>> {
+                ctx: &$crate::control::ParseContext<'_>,
+            ) -> Option<Result<Self, $crate::scenario::ScenarioError>> {
                 $(
-                    if kind == <$config as ControllerConfig>::KIND {
+                    if kind == <$config as $crate::control::ControllerConfig>::KIND {
                         return Some(
-                            <$config as ControllerConfig>::parse(table, ctx)
+                            <$config as $crate::control::ControllerConfig>::parse(table, ctx)
                                 .map(|c| ControllerSpec::$variant(Box::new(c))),
                         );
                     }
@@ -87,29 +87,24 @@ macro_rules! controllers {
             }
 
             /// The role an agent with this controller takes by default.
-            pub fn default_role(&self) -> Role {
+            pub fn default_role(&self) -> $crate::scenario::Role {
                 match self {
-                    ControllerSpec::None => Role::Solo,
-                    $(ControllerSpec::$variant(_) => <$config as ControllerConfig>::DEFAULT_ROLE,)+
+                    ControllerSpec::None => $crate::scenario::Role::Solo,
+                    $(ControllerSpec::$variant(_) => <$config as $crate::control::ControllerConfig>::DEFAULT_ROLE,)+
                 }
             }
 
             /// The runtime controller.
-            pub fn build(&self, ctx: &BuildContext<'_>) -> Result<Box<dyn Controller>, ControlError> {
+            pub fn build(&self, ctx: &$crate::control::BuildContext<'_>) -> Result<Box<dyn $crate::control::Controller>, $crate::control::ControlError> {
                 match self {
-                    ControllerSpec::None => Ok(Box::new(Idle)),
+                    ControllerSpec::None => Ok(Box::new($crate::control::Idle)),
                     $(ControllerSpec::$variant(c) => c.build(ctx),)+
                 }
             }
         }
     };
 }
-
-controllers! {
-    OpenLoop(OpenLoopConfig),
-    Leader(LeaderConfig),
-    Follower(FollowerConfig),
-}
+pub(crate) use controllers;
 
 impl ControllerSpec {
     /// Parses an agent's `controller` table (with its `kind`).

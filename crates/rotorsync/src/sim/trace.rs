@@ -119,7 +119,6 @@ impl<S: TraceSink> TraceSink for Option<S> {
     }
 }
 
-
 /// Which part of the trace a sink keeps: agents, per-agent columns, and a
 /// record period in rows (every `every`-th row the simulation produces, and
 /// always the last row).
