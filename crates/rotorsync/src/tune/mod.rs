@@ -22,7 +22,7 @@ use crate::metrics::Metrics;
 use crate::metrics::opi::OpiWeights;
 use crate::scenario::{ScenarioError, from_value, parse_toml, with_defaults};
 use crate::{Scenario, Simulation};
-use optim::{CmaEsConfig, DeConfig, GaConfig, OptimizerConfig};
+use optim::OptimizerConfig;
 use serde::{Deserialize, Serialize};
 
 /// How a unit-cube coordinate maps to a parameter's physical value.
@@ -324,176 +324,50 @@ pub fn fingerprint(text: &str) -> String {
 }
 
 /// Parses `[optimizer]`: `kind` (default `"ga"`), for the GA an optional
-/// `preset = "matlab"` ([`GaConfig::matlab_like`]) or `"default"`, and any
-/// field of the chosen configuration (the rest keep their defaults; unknown
-/// keys refused). For the GA, `generations` without `generations_per_dim`
-/// replaces a preset's per-dimension rule.
+/// `preset = "matlab"` ([`GaConfig::matlab_like`](optim::GaConfig::matlab_like))
+/// or `"default"`, and any field of the chosen configuration (the rest keep
+/// their defaults; unknown keys refused). For the GA, `generations` without
+/// `generations_per_dim` replaces a preset's per-dimension rule. See
+/// [`OptimizerConfig::from_table`].
 pub fn parse_optimizer(table: Option<&toml::Table>) -> Result<OptimizerConfig, ScenarioError> {
-    let Some(t) = table else {
-        return Ok(OptimizerConfig::default());
-    };
-    let mut t = t.clone();
-    let kind = match t.remove("kind") {
-        None => "ga".to_string(),
-        Some(toml::Value::String(s)) => s,
-        Some(_) => return Err(ScenarioError::field("optimizer.kind", "must be a string")),
-    };
-    let preset = match t.remove("preset") {
-        None => None,
-        Some(toml::Value::String(s)) => Some(s),
-        Some(_) => return Err(ScenarioError::field("optimizer.preset", "must be a string")),
-    };
-    if preset.is_some() && kind != "ga" {
-        return Err(ScenarioError::field(
-            "optimizer.preset",
-            format!("presets exist only for kind = \"ga\", not \"{kind}\""),
-        ));
-    }
-    match kind.as_str() {
-        "ga" => {
-            let mut base = match preset.as_deref() {
-                None | Some("default") => GaConfig::default(),
-                Some("matlab") => GaConfig::matlab_like(),
-                Some(other) => {
-                    return Err(ScenarioError::field(
-                        "optimizer.preset",
-                        format!("unknown preset `{other}`, expected \"matlab\" or \"default\""),
-                    ));
-                }
-            };
-            if t.contains_key("generations") && !t.contains_key("generations_per_dim") {
-                base.generations_per_dim = None;
-            }
-            Ok(OptimizerConfig::Ga(with_defaults(
-                &base,
-                Some(&t),
-                "optimizer",
-            )?))
-        }
-        "cmaes" => Ok(OptimizerConfig::CmaEs(with_defaults(
-            &CmaEsConfig::default(),
-            Some(&t),
-            "optimizer",
-        )?)),
-        "de" => Ok(OptimizerConfig::De(with_defaults(
-            &DeConfig::default(),
-            Some(&t),
-            "optimizer",
-        )?)),
-        other => Err(ScenarioError::field(
-            "optimizer.kind",
-            format!("unknown optimizer `{other}`, expected ga, cmaes or de"),
-        )),
-    }
+    OptimizerConfig::from_table(table)
 }
 
 /// Name of an optimizer configuration's algorithm: `ga`, `cmaes` or `de`.
 pub fn optimizer_kind(cfg: &OptimizerConfig) -> &'static str {
-    match cfg {
-        OptimizerConfig::Ga(_) => "ga",
-        OptimizerConfig::CmaEs(_) => "cmaes",
-        OptimizerConfig::De(_) => "de",
-    }
+    cfg.kind()
 }
 
 /// Candidates per generation of `cfg` for `dim` variables (the GA evaluates
 /// only `population − elites` from its second generation on).
 pub fn population_size(cfg: &OptimizerConfig, dim: usize) -> usize {
-    match cfg {
-        OptimizerConfig::Ga(c) => c.population,
-        OptimizerConfig::CmaEs(c) => c.lambda(dim),
-        OptimizerConfig::De(c) => c.population_size(dim),
-    }
+    cfg.population_size(dim)
 }
 
 /// Maximum number of generations of `cfg` for `dim` variables.
 pub fn max_generations(cfg: &OptimizerConfig, dim: usize) -> usize {
-    match cfg {
-        OptimizerConfig::Ga(c) => c.max_generations(dim),
-        OptimizerConfig::CmaEs(c) => c.generations,
-        OptimizerConfig::De(c) => c.generations,
-    }
+    cfg.max_generations(dim)
 }
 
 /// Upper bound on the evaluations of a full run of `cfg` (stall or
 /// tolerance stops end earlier).
 pub fn planned_evaluations(cfg: &OptimizerConfig, dim: usize) -> usize {
-    let g = max_generations(cfg, dim);
-    match cfg {
-        OptimizerConfig::Ga(c) => c.population + g.saturating_sub(1) * (c.population - c.elites()),
-        _ => population_size(cfg, dim) * g,
-    }
+    cfg.planned_evaluations(dim)
 }
 
-/// Applies command-line style overrides to an optimizer configuration.
+/// Applies command-line style overrides to an optimizer configuration; see
+/// [`OptimizerConfig::with_overrides`].
 ///
-/// `kind` switches the algorithm (its defaults, but keeping the population
-/// and the maximum number of generations of `cfg`, so the budget stays
-/// comparable); `population` and `generations` then replace those.
+/// # Errors
+/// [`optim::OptimError::UnknownKind`] for an unknown `kind`.
 pub fn override_optimizer(
     cfg: &OptimizerConfig,
     dim: usize,
     kind: Option<&str>,
     population: Option<usize>,
     generations: Option<usize>,
-) -> Result<OptimizerConfig, String> {
-    let mut out = cfg.clone();
-    if let Some(k) = kind
-        && k != optimizer_kind(cfg)
-    {
-        let pop = population_size(cfg, dim);
-        let gens = max_generations(cfg, dim);
-        out = match k {
-            "ga" => OptimizerConfig::Ga(GaConfig {
-                population: pop,
-                generations: gens,
-                ..GaConfig::default()
-            }),
-            "cmaes" => OptimizerConfig::CmaEs(CmaEsConfig {
-                population: Some(pop),
-                generations: gens,
-                ..CmaEsConfig::default()
-            }),
-            "de" => OptimizerConfig::De(DeConfig {
-                population: Some(pop),
-                generations: gens,
-                ..DeConfig::default()
-            }),
-            other => {
-                return Err(format!(
-                    "unknown optimizer `{other}`, expected ga, cmaes or de"
-                ));
-            }
-        };
-    }
-    match &mut out {
-        OptimizerConfig::Ga(c) => {
-            if let Some(p) = population {
-                c.population = p;
-            }
-            if let Some(g) = generations {
-                c.generations = g;
-                c.generations_per_dim = None;
-            }
-        }
-        OptimizerConfig::CmaEs(c) => {
-            if population.is_some() {
-                c.population = population;
-            }
-            if let Some(g) = generations {
-                c.generations = g;
-            }
-        }
-        OptimizerConfig::De(c) => {
-            if population.is_some() {
-                c.population = population;
-            }
-            if let Some(g) = generations {
-                c.generations = g;
-            }
-        }
-    }
-    Ok(out)
+) -> Result<OptimizerConfig, optim::OptimError> {
+    cfg.with_overrides(dim, kind, population, generations)
 }
 
 /// The metrics of `sc` without running it: a zero-length run, used to check
@@ -1007,6 +881,7 @@ impl TuningProblem {
 
 #[cfg(test)]
 mod tests {
+    use super::optim::{CmaEsConfig, GaConfig};
     use super::*;
 
     #[test]

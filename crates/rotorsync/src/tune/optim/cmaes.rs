@@ -25,9 +25,10 @@
 //! Default budget: λ = 4 + ⌊3 ln n⌋ samples for 150 generations (1 500
 //! evaluations at n = 8, like the GA's fast default).
 
+use super::exact::exact_via_json;
 use super::{
-    BestTracker, OptimError, Optimizer, STATE_FORMAT, SavedStateRef, StopReason, Stream, clip_unit,
-    fitness_key, points_ok, ranking, require, require_state,
+    Algorithm, Core, Kind, OptimError, StopReason, clip_unit, fitness_key, ranking, require,
+    require_state,
 };
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 use serde::{Deserialize, Serialize};
@@ -151,14 +152,8 @@ impl Params {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CmaEs {
-    format: u32,
     #[serde(with = "super::exact")]
     config: CmaEsConfig,
-    dim: usize,
-    #[serde(with = "super::exact")]
-    seed: u64,
-    generation: usize,
-    evaluations: usize,
     lambda: usize,
     #[serde(with = "super::exact")]
     mean: Vec<f64>,
@@ -180,16 +175,12 @@ pub struct CmaEs {
     /// Unclipped steps y_k = B·D·z_k of the outstanding samples.
     #[serde(with = "super::exact")]
     pending_y: Vec<Vec<f64>>,
-    /// Clipped samples, as asked.
-    #[serde(with = "super::exact")]
-    pending: Vec<Vec<f64>>,
     /// Best penalised value of each recent generation (TolFun window).
     #[serde(with = "super::exact")]
     recent_best: Vec<f64>,
-    awaiting: bool,
-    tracker: BestTracker,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    stop: Option<StopReason>,
+    /// Counters, the clipped samples as asked, best so far.
+    #[serde(flatten)]
+    core: Core,
     #[serde(skip)]
     params: Params,
 }
@@ -206,11 +197,6 @@ impl CmaEs {
         let lambda = config.lambda(dim);
         let identity = DMatrix::<f64>::identity(dim, dim);
         let mut opt = Self {
-            format: STATE_FORMAT,
-            dim,
-            seed,
-            generation: 0,
-            evaluations: 0,
             lambda,
             mean: initial.map_or_else(|| vec![0.5; dim], <[f64]>::to_vec),
             sigma: config.sigma0,
@@ -220,47 +206,13 @@ impl CmaEs {
             p_sigma: vec![0.0; dim],
             p_c: vec![0.0; dim],
             pending_y: Vec::new(),
-            pending: Vec::new(),
             recent_best: Vec::new(),
-            awaiting: false,
-            tracker: BestTracker::default(),
-            stop: None,
+            core: Core::new(dim, seed, Vec::new()),
             params: Params::new(dim, lambda),
             config,
         };
         opt.sample();
         Ok(opt)
-    }
-
-    pub(crate) fn validate_restored(&mut self) -> Result<(), OptimError> {
-        require_state(self.format == STATE_FORMAT, "unsupported checkpoint format")?;
-        self.config
-            .validate(self.dim)
-            .map_err(|e| OptimError::InvalidState(e.to_string()))?;
-        let n = self.dim;
-        require_state(
-            self.lambda == self.config.lambda(n),
-            "cmaes population differs from the configuration",
-        )?;
-        require_state(
-            self.mean.len() == n
-                && self.cov.len() == n * n
-                && self.basis.len() == n * n
-                && self.scales.len() == n
-                && self.p_sigma.len() == n
-                && self.p_c.len() == n
-                && self.pending_y.len() == self.lambda
-                && self.pending_y.iter().all(|y| y.len() == n)
-                && self.pending.len() == self.lambda,
-            "cmaes state vectors have the wrong sizes",
-        )?;
-        require_state(points_ok(&self.pending, n), "cmaes samples malformed")?;
-        self.params = Params::new(n, self.lambda);
-        require_state(
-            self.recent_best.len() <= self.params.tol_fun_window,
-            "cmaes fitness history too long",
-        )?;
-        self.tracker.validate(n, self.generation)
     }
 
     /// Unclipped sample `m + σ·y`.
@@ -274,8 +226,8 @@ impl CmaEs {
 
     /// Draws the next generation from the stream of the current generation.
     fn sample(&mut self) {
-        let n = self.dim;
-        let mut rng = Stream::new(self.seed, self.generation as u64);
+        let n = self.core.dim;
+        let mut rng = self.core.stream();
         let basis = DMatrix::from_column_slice(n, n, &self.basis);
         let mut ys = Vec::with_capacity(self.lambda);
         let mut xs = Vec::with_capacity(self.lambda);
@@ -286,7 +238,7 @@ impl CmaEs {
             ys.push(y);
         }
         self.pending_y = ys;
-        self.pending = xs;
+        self.core.pending = xs;
     }
 
     /// Boundary-penalised ranking keys of the outstanding samples.
@@ -299,7 +251,7 @@ impl CmaEs {
             let q = |p: f64| finite[((finite.len() - 1) as f64 * p).round() as usize];
             let median = q(0.5);
             let iqr = (q(0.75) - q(0.25)).max(1e-12 * (1.0 + median.abs()));
-            let n = self.dim;
+            let n = self.core.dim;
             let mean_var = (0..n).map(|i| self.cov[i * n + i]).sum::<f64>() / n as f64;
             self.config.penalty_weight * iqr / (self.sigma * self.sigma * mean_var)
         };
@@ -324,7 +276,7 @@ impl CmaEs {
 
     /// One CMA-ES update from penalised keys (tutorial, Appendix A).
     fn update(&mut self, keys: &[f64]) {
-        let n = self.dim;
+        let n = self.core.dim;
         let nf = n as f64;
         let p = &self.params;
         let order = ranking(keys);
@@ -348,7 +300,8 @@ impl CmaEs {
         p_sigma = p_sigma * (1.0 - p.c_sigma) + c_inv_sqrt_yw * ps_coef;
         let ps_norm = p_sigma.norm();
 
-        let g = (self.generation + 1) as f64;
+        // The core already counts this generation.
+        let g = self.core.generation as f64;
         let h_sigma = ps_norm / (1.0 - (1.0 - p.c_sigma).powf(2.0 * g)).sqrt()
             < (1.4 + 2.0 / (nf + 1.0)) * p.chi_n;
         let h = if h_sigma { 1.0 } else { 0.0 };
@@ -375,7 +328,7 @@ impl CmaEs {
     /// Recomputes B and D; returns the condition number of C, or `None` on a
     /// numerical failure (B and D are then left unchanged).
     fn decompose(&mut self) -> Option<f64> {
-        let n = self.dim;
+        let n = self.core.dim;
         if !self.cov.iter().all(|v| v.is_finite()) {
             return None;
         }
@@ -397,12 +350,12 @@ impl CmaEs {
     }
 
     fn check_stop(&mut self, keys: &[f64], condition: Option<f64>) -> Option<StopReason> {
-        let n = self.dim;
+        let n = self.core.dim;
         let Some(condition) = condition.filter(|_| self.sigma.is_finite() && self.sigma > 0.0)
         else {
             return Some(StopReason::NumericalFailure);
         };
-        if self.generation >= self.config.generations {
+        if self.core.generation >= self.config.generations {
             return Some(StopReason::MaxGenerations);
         }
         let narrow = (0..n).all(|i| {
@@ -434,67 +387,81 @@ impl CmaEs {
     }
 }
 
-impl Optimizer for CmaEs {
-    fn name(&self) -> &'static str {
-        "cmaes"
+impl Algorithm for CmaEs {
+    fn core(&self) -> &Core {
+        &self.core
     }
 
-    fn dim(&self) -> usize {
-        self.dim
+    fn core_mut(&mut self) -> &mut Core {
+        &mut self.core
     }
 
-    fn ask(&mut self) -> Vec<Vec<f64>> {
-        self.awaiting = true;
-        self.pending.clone()
-    }
-
-    fn tell(&mut self, fitness: &[f64]) -> Result<(), OptimError> {
-        if !self.awaiting {
-            return Err(OptimError::NotAsked);
-        }
-        if fitness.len() != self.pending.len() {
-            return Err(OptimError::WrongLength {
-                expected: self.pending.len(),
-                got: fitness.len(),
-            });
-        }
-        self.awaiting = false;
-        self.tracker.observe(&self.pending, fitness);
-        self.tracker.end_generation();
-        self.evaluations += fitness.len();
-
+    fn advance(&mut self, _told: Vec<Vec<f64>>, fitness: &[f64]) {
         let keys = self.penalised_keys(fitness);
         self.update(&keys);
-        self.generation += 1;
         let condition = self.decompose();
         let gen_best = keys.iter().copied().fold(f64::INFINITY, f64::min);
         self.recent_best.push(gen_best);
         if self.recent_best.len() > self.params.tol_fun_window {
             self.recent_best.remove(0);
         }
-        self.stop = self.check_stop(&keys, condition);
+        self.core.stop = self.check_stop(&keys, condition);
         self.sample();
-        Ok(())
     }
 
-    fn best(&self) -> Option<(Vec<f64>, f64)> {
-        self.tracker.best()
+    fn validate_restored(&mut self) -> Result<(), OptimError> {
+        let n = self.core.dim;
+        self.config
+            .validate(n)
+            .map_err(|e| OptimError::InvalidState(e.to_string()))?;
+        require_state(
+            self.lambda == self.config.lambda(n),
+            "cmaes population differs from the configuration",
+        )?;
+        require_state(
+            self.mean.len() == n
+                && self.cov.len() == n * n
+                && self.basis.len() == n * n
+                && self.scales.len() == n
+                && self.p_sigma.len() == n
+                && self.p_c.len() == n
+                && self.pending_y.len() == self.lambda
+                && self.pending_y.iter().all(|y| y.len() == n),
+            "cmaes state vectors have the wrong sizes",
+        )?;
+        self.params = Params::new(n, self.lambda);
+        require_state(
+            self.recent_best.len() <= self.params.tol_fun_window,
+            "cmaes fitness history too long",
+        )?;
+        self.core.validate(self.lambda, "cmaes")
+    }
+}
+
+exact_via_json!(CmaEsConfig);
+
+impl Kind for CmaEsConfig {
+    type Optimizer = CmaEs;
+
+    fn build(&self, dim: usize, seed: u64, initial: Option<&[f64]>) -> Result<CmaEs, OptimError> {
+        CmaEs::new(self.clone(), dim, seed, initial)
     }
 
-    fn generation(&self) -> usize {
-        self.generation
+    fn population_size(&self, dim: usize) -> usize {
+        self.lambda(dim)
     }
 
-    fn evaluations(&self) -> usize {
-        self.evaluations
+    fn max_generations(&self, _dim: usize) -> usize {
+        self.generations
     }
 
-    fn stop_reason(&self) -> Option<StopReason> {
-        self.stop
-    }
-
-    fn state(&self) -> serde_json::Value {
-        SavedStateRef::CmaEs(self).to_value()
+    fn set_budget(&mut self, population: Option<usize>, generations: Option<usize>) {
+        if population.is_some() {
+            self.population = population;
+        }
+        if let Some(g) = generations {
+            self.generations = g;
+        }
     }
 }
 

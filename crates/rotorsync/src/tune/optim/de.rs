@@ -8,9 +8,9 @@
 //! if it is not worse. Defaults: F = 0.7, CR = 0.9, population 10·n, 30
 //! generations (the project's fast default), stall test as in the GA.
 
+use super::exact::exact_via_json;
 use super::{
-    BestTracker, OptimError, Optimizer, STATE_FORMAT, SavedStateRef, StopReason, Stream,
-    fitness_key, points_ok, require, require_state,
+    Algorithm, Core, Kind, OptimError, Stream, fitness_key, points_ok, require, require_state,
 };
 use serde::{Deserialize, Serialize};
 
@@ -77,26 +77,17 @@ impl DeConfig {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct De {
-    format: u32,
     #[serde(with = "super::exact")]
     config: DeConfig,
-    dim: usize,
-    #[serde(with = "super::exact")]
-    seed: u64,
-    generation: usize,
-    evaluations: usize,
     /// Evaluated population (empty before generation 0 is told).
     #[serde(with = "super::exact")]
     members: Vec<Vec<f64>>,
     #[serde(with = "super::exact")]
     fitness: Vec<f64>,
-    /// Candidates to evaluate: the initial population, then one trial per member.
-    #[serde(with = "super::exact")]
-    pending: Vec<Vec<f64>>,
-    awaiting: bool,
-    tracker: BestTracker,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    stop: Option<StopReason>,
+    /// Counters, the candidates to evaluate (the initial population, then one
+    /// trial per member), best so far.
+    #[serde(flatten)]
+    core: Core,
 }
 
 impl De {
@@ -116,46 +107,18 @@ impl De {
             pending[0] = x.to_vec();
         }
         Ok(Self {
-            format: STATE_FORMAT,
             config,
-            dim,
-            seed,
-            generation: 0,
-            evaluations: 0,
             members: Vec::new(),
             fitness: Vec::new(),
-            pending,
-            awaiting: false,
-            tracker: BestTracker::default(),
-            stop: None,
+            core: Core::new(dim, seed, pending),
         })
-    }
-
-    pub(crate) fn validate_restored(&mut self) -> Result<(), OptimError> {
-        require_state(self.format == STATE_FORMAT, "unsupported checkpoint format")?;
-        self.config
-            .validate(self.dim)
-            .map_err(|e| OptimError::InvalidState(e.to_string()))?;
-        let np = self.config.population_size(self.dim);
-        let evaluated = if self.generation == 0 { 0 } else { np };
-        require_state(
-            self.members.len() == evaluated
-                && self.fitness.len() == evaluated
-                && self.pending.len() == np,
-            "de population sizes inconsistent with the configuration",
-        )?;
-        require_state(
-            points_ok(&self.members, self.dim) && points_ok(&self.pending, self.dim),
-            "de members malformed",
-        )?;
-        self.tracker.validate(self.dim, self.generation)
     }
 
     /// Builds one trial vector per member from the stream of this generation.
     fn trials(&self) -> Vec<Vec<f64>> {
         let np = self.members.len();
-        let n = self.dim;
-        let mut rng = Stream::new(self.seed, self.generation as u64);
+        let n = self.core.dim;
+        let mut rng = self.core.stream();
         (0..np)
             .map(|i| {
                 let mut pick = |taken: &[usize]| loop {
@@ -195,86 +158,82 @@ impl De {
     }
 }
 
-impl Optimizer for De {
-    fn name(&self) -> &'static str {
-        "de"
+impl Algorithm for De {
+    fn core(&self) -> &Core {
+        &self.core
     }
 
-    fn dim(&self) -> usize {
-        self.dim
+    fn core_mut(&mut self) -> &mut Core {
+        &mut self.core
     }
 
-    fn ask(&mut self) -> Vec<Vec<f64>> {
-        self.awaiting = true;
-        self.pending.clone()
-    }
-
-    fn tell(&mut self, fitness: &[f64]) -> Result<(), OptimError> {
-        if !self.awaiting {
-            return Err(OptimError::NotAsked);
-        }
-        if fitness.len() != self.pending.len() {
-            return Err(OptimError::WrongLength {
-                expected: self.pending.len(),
-                got: fitness.len(),
-            });
-        }
-        self.awaiting = false;
-        self.tracker.observe(&self.pending, fitness);
-        self.tracker.end_generation();
-        self.evaluations += fitness.len();
-        let pending = std::mem::take(&mut self.pending);
-        if self.generation == 0 {
-            self.members = pending;
+    fn advance(&mut self, told: Vec<Vec<f64>>, fitness: &[f64]) {
+        if self.core.generation == 1 {
+            self.members = told;
             self.fitness = fitness.to_vec();
         } else {
-            for (i, (trial, &f)) in pending.into_iter().zip(fitness).enumerate() {
+            for (i, (trial, &f)) in told.into_iter().zip(fitness).enumerate() {
                 if fitness_key(f) <= fitness_key(self.fitness[i]) {
                     self.members[i] = trial;
                     self.fitness[i] = f;
                 }
             }
         }
-        self.generation += 1;
-        self.stop = if self.generation >= self.config.generations {
-            Some(StopReason::MaxGenerations)
-        } else if self
-            .tracker
-            .stalled(self.config.stall_generations, self.config.tolerance)
-        {
-            Some(StopReason::Stall)
-        } else {
-            None
-        };
-        self.pending = self.trials();
-        Ok(())
+        self.core.stop = self.core.limit_or_stall(
+            self.config.generations,
+            self.config.stall_generations,
+            self.config.tolerance,
+        );
+        self.core.pending = self.trials();
     }
 
-    fn best(&self) -> Option<(Vec<f64>, f64)> {
-        self.tracker.best()
+    fn validate_restored(&mut self) -> Result<(), OptimError> {
+        let dim = self.core.dim;
+        self.config
+            .validate(dim)
+            .map_err(|e| OptimError::InvalidState(e.to_string()))?;
+        let np = self.config.population_size(dim);
+        let evaluated = if self.core.generation == 0 { 0 } else { np };
+        require_state(
+            self.members.len() == evaluated && self.fitness.len() == evaluated,
+            "de population sizes inconsistent with the configuration",
+        )?;
+        require_state(points_ok(&self.members, dim), "de members malformed")?;
+        self.core.validate(np, "de")
+    }
+}
+
+exact_via_json!(DeConfig);
+
+impl Kind for DeConfig {
+    type Optimizer = De;
+
+    fn build(&self, dim: usize, seed: u64, initial: Option<&[f64]>) -> Result<De, OptimError> {
+        De::new(self.clone(), dim, seed, initial)
     }
 
-    fn generation(&self) -> usize {
-        self.generation
+    fn population_size(&self, dim: usize) -> usize {
+        DeConfig::population_size(self, dim)
     }
 
-    fn evaluations(&self) -> usize {
-        self.evaluations
+    fn max_generations(&self, _dim: usize) -> usize {
+        self.generations
     }
 
-    fn stop_reason(&self) -> Option<StopReason> {
-        self.stop
-    }
-
-    fn state(&self) -> serde_json::Value {
-        SavedStateRef::De(self).to_value()
+    fn set_budget(&mut self, population: Option<usize>, generations: Option<usize>) {
+        if population.is_some() {
+            self.population = population;
+        }
+        if let Some(g) = generations {
+            self.generations = g;
+        }
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::super::testfns::{OPTIMUM, rosenbrock, sphere};
-    use super::super::{OptimizerConfig, minimize};
+    use super::super::{Optimizer, OptimizerConfig, minimize};
     use super::*;
 
     fn run(config: DeConfig, dim: usize, seed: u64, f: fn(&[f64]) -> f64) -> (Vec<f64>, f64) {

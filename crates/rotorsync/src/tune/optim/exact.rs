@@ -76,7 +76,7 @@ impl<T: Exact> Exact for Option<T> {
 }
 
 /// Replaces every floating-point number in `value` by `"0x<16 hex digits>"`.
-fn encode_floats(value: serde_json::Value) -> serde_json::Value {
+pub(crate) fn encode_floats(value: serde_json::Value) -> serde_json::Value {
     use serde_json::Value;
     match value {
         Value::Number(n) if n.is_f64() => {
@@ -93,7 +93,7 @@ fn encode_floats(value: serde_json::Value) -> serde_json::Value {
 }
 
 /// Inverse of [`encode_floats`].
-fn decode_floats(value: serde_json::Value) -> Result<serde_json::Value, String> {
+pub(crate) fn decode_floats(value: serde_json::Value) -> Result<serde_json::Value, String> {
     use serde_json::Value;
     Ok(match value {
         Value::String(s) if s.len() == 18 && s.starts_with("0x") => {
@@ -117,22 +117,31 @@ fn decode_floats(value: serde_json::Value) -> Result<serde_json::Value, String> 
     })
 }
 
-/// Implements [`Exact`] for configuration types through [`encode_floats`].
+/// Implements [`Exact`] for configuration types through [`encode_floats`];
+/// each optimizer's file invokes it for its configuration.
 macro_rules! exact_via_json {
     ($($t:ty),*) => {$(
-        impl Exact for $t {
+        impl $crate::tune::optim::exact::Exact for $t {
             type Repr = serde_json::Value;
             fn to_repr(&self) -> serde_json::Value {
-                encode_floats(serde_json::to_value(self).unwrap_or(serde_json::Value::Null))
+                $crate::tune::optim::exact::encode_floats(
+                    serde_json::to_value(self).unwrap_or(serde_json::Value::Null),
+                )
             }
             fn from_repr(repr: serde_json::Value) -> Result<Self, String> {
-                serde_json::from_value(decode_floats(repr)?).map_err(|e| e.to_string())
+                serde_json::from_value($crate::tune::optim::exact::decode_floats(repr)?)
+                    .map_err(|e| e.to_string())
             }
         }
     )*};
 }
+pub(crate) use exact_via_json;
 
-exact_via_json!(super::GaConfig, super::CmaEsConfig, super::DeConfig);
+/// The 16 hexadecimal digits of the bit pattern of `v`, as checkpoints store
+/// floats (`0.5` is `"3fe0000000000000"`).
+pub fn hex_bits(v: f64) -> String {
+    v.to_repr()
+}
 
 /// Serialises `value` through its [`Exact`] representation.
 pub(crate) fn serialize<T: Exact, S: Serializer>(

@@ -14,10 +14,12 @@
 //! (η_m = 20, probability 1/n), 5 % elites. [`GaConfig::matlab_like`] is
 //! closer to MATLAB's `ga`.
 
+use super::exact::exact_via_json;
 use super::{
-    BestTracker, OptimError, Optimizer, STATE_FORMAT, SavedStateRef, StopReason, Stream, clip_unit,
-    fitness_key, points_ok, ranking, reflect_unit, require, require_state,
+    Algorithm, Core, Kind, OptimError, Stream, clip_unit, fitness_key, points_ok, ranking,
+    reflect_unit, require, require_state,
 };
+use crate::scenario::{ScenarioError, with_defaults};
 use serde::{Deserialize, Serialize};
 
 /// How parents are chosen.
@@ -228,27 +230,17 @@ impl GaConfig {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Ga {
-    format: u32,
     #[serde(with = "super::exact")]
     config: GaConfig,
-    dim: usize,
-    #[serde(with = "super::exact")]
-    seed: u64,
-    generation: usize,
-    evaluations: usize,
     /// Evaluated members of the generation being assembled: all of them after
     /// a `tell`, the elites once the next children have been bred.
     #[serde(with = "super::exact")]
     members: Vec<Vec<f64>>,
     #[serde(with = "super::exact")]
     fitness: Vec<f64>,
-    /// Candidates to evaluate next.
-    #[serde(with = "super::exact")]
-    pending: Vec<Vec<f64>>,
-    awaiting: bool,
-    tracker: BestTracker,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    stop: Option<StopReason>,
+    /// Counters, the candidates to evaluate next (the children), best so far.
+    #[serde(flatten)]
+    core: Core,
 }
 
 impl Ga {
@@ -269,51 +261,20 @@ impl Ga {
             pending[0] = x.to_vec();
         }
         Ok(Self {
-            format: STATE_FORMAT,
             config,
-            dim,
-            seed,
-            generation: 0,
-            evaluations: 0,
             members: Vec::new(),
             fitness: Vec::new(),
-            pending,
-            awaiting: false,
-            tracker: BestTracker::default(),
-            stop: None,
+            core: Core::new(dim, seed, pending),
         })
-    }
-
-    pub(crate) fn validate_restored(&mut self) -> Result<(), OptimError> {
-        require_state(self.format == STATE_FORMAT, "unsupported checkpoint format")?;
-        self.config
-            .validate(self.dim)
-            .map_err(|e| OptimError::InvalidState(e.to_string()))?;
-        let elites = if self.generation == 0 {
-            0
-        } else {
-            self.config.elites()
-        };
-        require_state(
-            self.members.len() == elites
-                && self.fitness.len() == elites
-                && self.pending.len() == self.config.population - elites,
-            "ga population sizes inconsistent with the configuration",
-        )?;
-        require_state(
-            points_ok(&self.members, self.dim) && points_ok(&self.pending, self.dim),
-            "ga members malformed",
-        )?;
-        self.tracker.validate(self.dim, self.generation)
     }
 
     /// Breeds the children of the next generation from the evaluated
     /// `members`, leaving the elites in `members`.
     fn breed(&mut self) {
         let c = &self.config;
-        let n = self.dim;
+        let n = self.core.dim;
         let p = self.members.len();
-        let mut rng = Stream::new(self.seed, self.generation as u64);
+        let mut rng = self.core.stream();
         let keys: Vec<f64> = self.fitness.iter().map(|&f| fitness_key(f)).collect();
         let order = ranking(&keys);
         let mut rank = vec![0usize; p];
@@ -349,7 +310,7 @@ impl Ga {
 
         let pm = c.mutation_probability.unwrap_or(1.0 / n as f64);
         let g_max = c.max_generations(n).max(1) as f64;
-        let shrink = (1.0 - c.gaussian_shrink * self.generation as f64 / g_max).max(0.0);
+        let shrink = (1.0 - c.gaussian_shrink * self.core.generation as f64 / g_max).max(0.0);
         let sigma = c.gaussian_sigma * shrink;
         let mutate = |x: &mut [f64], rng: &mut Stream| {
             for v in x.iter_mut() {
@@ -393,7 +354,7 @@ impl Ga {
         let elite_fitness: Vec<f64> = order[..elites].iter().map(|&i| self.fitness[i]).collect();
         self.members = elite_members;
         self.fitness = elite_fitness;
-        self.pending = kids;
+        self.core.pending = kids;
     }
 }
 
@@ -485,77 +446,99 @@ fn polynomial_mutation(x: f64, eta: f64, rng: &mut Stream) -> f64 {
     clip_unit(x + dq)
 }
 
-impl Optimizer for Ga {
-    fn name(&self) -> &'static str {
-        "ga"
+impl Algorithm for Ga {
+    fn core(&self) -> &Core {
+        &self.core
     }
 
-    fn dim(&self) -> usize {
-        self.dim
+    fn core_mut(&mut self) -> &mut Core {
+        &mut self.core
     }
 
-    fn ask(&mut self) -> Vec<Vec<f64>> {
-        self.awaiting = true;
-        self.pending.clone()
-    }
-
-    fn tell(&mut self, fitness: &[f64]) -> Result<(), OptimError> {
-        if !self.awaiting {
-            return Err(OptimError::NotAsked);
-        }
-        if fitness.len() != self.pending.len() {
-            return Err(OptimError::WrongLength {
-                expected: self.pending.len(),
-                got: fitness.len(),
-            });
-        }
-        self.awaiting = false;
-        self.tracker.observe(&self.pending, fitness);
-        self.tracker.end_generation();
-        self.evaluations += fitness.len();
-        self.generation += 1;
-        let pending = std::mem::take(&mut self.pending);
-        self.members.extend(pending);
+    fn advance(&mut self, told: Vec<Vec<f64>>, fitness: &[f64]) {
+        self.members.extend(told);
         self.fitness.extend_from_slice(fitness);
-        self.stop = if self.generation >= self.config.max_generations(self.dim) {
-            Some(StopReason::MaxGenerations)
-        } else if self
-            .tracker
-            .stalled(self.config.stall_generations, self.config.tolerance)
-        {
-            Some(StopReason::Stall)
-        } else {
-            None
-        };
+        self.core.stop = self.core.limit_or_stall(
+            self.config.max_generations(self.core.dim),
+            self.config.stall_generations,
+            self.config.tolerance,
+        );
         self.breed();
-        Ok(())
     }
 
-    fn best(&self) -> Option<(Vec<f64>, f64)> {
-        self.tracker.best()
+    fn validate_restored(&mut self) -> Result<(), OptimError> {
+        let dim = self.core.dim;
+        self.config
+            .validate(dim)
+            .map_err(|e| OptimError::InvalidState(e.to_string()))?;
+        let elites = if self.core.generation == 0 {
+            0
+        } else {
+            self.config.elites()
+        };
+        require_state(
+            self.members.len() == elites && self.fitness.len() == elites,
+            "ga population sizes inconsistent with the configuration",
+        )?;
+        require_state(points_ok(&self.members, dim), "ga members malformed")?;
+        self.core.validate(self.config.population - elites, "ga")
+    }
+}
+
+exact_via_json!(GaConfig);
+
+impl Kind for GaConfig {
+    type Optimizer = Ga;
+
+    fn build(&self, dim: usize, seed: u64, initial: Option<&[f64]>) -> Result<Ga, OptimError> {
+        Ga::new(self.clone(), dim, seed, initial)
     }
 
-    fn generation(&self) -> usize {
-        self.generation
+    fn population_size(&self, _dim: usize) -> usize {
+        self.population
     }
 
-    fn evaluations(&self) -> usize {
-        self.evaluations
+    fn max_generations(&self, dim: usize) -> usize {
+        GaConfig::max_generations(self, dim)
     }
 
-    fn stop_reason(&self) -> Option<StopReason> {
-        self.stop
+    fn planned_evaluations(&self, dim: usize) -> usize {
+        let later = self.population.saturating_sub(self.elites());
+        let g = GaConfig::max_generations(self, dim);
+        self.population
+            .saturating_add(g.saturating_sub(1).saturating_mul(later))
     }
 
-    fn state(&self) -> serde_json::Value {
-        SavedStateRef::Ga(self).to_value()
+    fn set_budget(&mut self, population: Option<usize>, generations: Option<usize>) {
+        if let Some(p) = population {
+            self.population = p;
+        }
+        if let Some(g) = generations {
+            self.generations = g;
+            self.generations_per_dim = None;
+        }
+    }
+
+    const PRESETS: &'static [&'static str] = &["matlab"];
+
+    fn preset(name: &str) -> Option<Self> {
+        (name == "matlab").then(Self::matlab_like)
+    }
+
+    /// `generations` given without `generations_per_dim` replaces a preset's
+    /// per-dimension rule.
+    fn from_table(mut base: Self, table: &toml::Table) -> Result<Self, ScenarioError> {
+        if table.contains_key("generations") && !table.contains_key("generations_per_dim") {
+            base.generations_per_dim = None;
+        }
+        with_defaults(&base, Some(table), "optimizer")
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::super::testfns::{OPTIMUM, rastrigin, rosenbrock, sphere};
-    use super::super::{OptimizerConfig, minimize};
+    use super::super::{OptimizerConfig, StopReason, minimize};
     use super::*;
 
     fn run(config: GaConfig, dim: usize, seed: u64, f: fn(&[f64]) -> f64) -> (Vec<f64>, f64) {
