@@ -1,12 +1,11 @@
 //! `rotorsync tune FILE`: tunes scenario parameters with an optimizer.
 //!
-//! Each generation's candidates are evaluated in parallel on a rayon pool of
-//! `--threads` threads; `par_iter().map().collect()` keeps the order, and
-//! every candidate's objective is a pure function of its point, so the run
-//! does not depend on the number of threads. After every generation a
-//! checkpoint (optimizer state with bit-exact floats, history, the problem's
-//! fingerprint) is written atomically to `DIR/checkpoint.json`; `--resume
-//! DIR` continues from it to exactly the result of an uninterrupted run.
+//! Arguments and files only: the run is the library's
+//! [`rotorsync::tune::Executor`] (batches evaluated in parallel on a pool of
+//! `--threads` threads, results independent of it). After every generation
+//! the executor hands over a checkpoint, written here atomically to
+//! `DIR/checkpoint.json`; `--resume DIR` reads it back and continues to
+//! exactly the result of an uninterrupted run.
 //!
 //! Outputs in DIR: `best.toml`, `history.csv`, `summary.json`,
 //! `convergence.png` / `.svg`. See `docs/tuning.md`.
@@ -14,21 +13,21 @@
 use super::read_text;
 use crate::error::{CliError, CliResult};
 use crate::output::{self, plot};
-use rayon::prelude::*;
 use rotorsync::metrics::{CHANNELS, Metrics};
-use rotorsync::tune::optim::{self, Optimizer, OptimizerConfig, StopReason};
-use rotorsync::tune::{self, Evaluation, TuneError, TuningProblem};
+use rotorsync::tune::optim::{OptimizerConfig, StopReason, hex_bits as hex};
+use rotorsync::tune::{
+    Checkpoint, CheckpointError, Evaluation, ExecError, Executor, Observer, ObserverError, Plan,
+    Report, RunState, Stop, TuneError, TuningProblem,
+};
 use serde_json::{Value, json};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 /// Test hook: stop (as if killed) right after the checkpoint of this
 /// generation, without writing the final outputs.
 pub const STOP_AFTER_ENV: &str = "ROTORSYNC_TUNE_STOP_AFTER";
 /// Name of the checkpoint file in the output folder.
 pub const CHECKPOINT_FILE: &str = "checkpoint.json";
-const CHECKPOINT_FORMAT: u64 = 1;
 
 /// Arguments.
 pub struct TuneArgs {
@@ -65,22 +64,8 @@ pub struct TuneOptions {
     pub progress: bool,
 }
 
-/// One line of `history.csv`.
-#[derive(Clone, Debug, PartialEq)]
-pub struct GenerationRow {
-    /// Generation number, from 1.
-    pub generation: usize,
-    /// Best objective so far.
-    pub best: f64,
-    /// Mean objective of the candidates evaluated in this generation.
-    pub mean: f64,
-    /// Worst objective of the candidates evaluated in this generation.
-    pub worst: f64,
-    /// Evaluations so far.
-    pub evaluations: usize,
-    /// Wall time so far [s] (summed over resumed sessions).
-    pub wall_time_s: f64,
-}
+/// One line of `history.csv` (the library's).
+pub use rotorsync::tune::GenerationRow;
 
 /// A finished (or interrupted) tuning run.
 #[allow(dead_code)] // some fields are for `reproduce`
@@ -180,168 +165,47 @@ pub fn load_problem(file: &Path) -> CliResult<TuningProblem> {
     .map_err(|e| input_error(file, e))
 }
 
-fn hex(v: f64) -> String {
-    format!("{:016x}", v.to_bits())
-}
-
-fn unhex(v: &Value) -> Option<f64> {
-    u64::from_str_radix(v.as_str()?, 16)
-        .ok()
-        .map(f64::from_bits)
-}
-
-fn settings_id(cfg: &OptimizerConfig, seed: u64) -> String {
-    tune::fingerprint(&format!(
-        "{seed}\u{0}{}",
-        serde_json::to_string(cfg).unwrap_or_default()
-    ))
-}
-
-/// What a checkpoint holds besides the optimizer.
-struct Resumed {
-    optimizer: Box<dyn Optimizer>,
-    history: Vec<GenerationRow>,
-    wall_time_s: f64,
-}
-
-fn read_checkpoint(
+/// Reads the checkpoint in `dir` and continues its run; errors name the
+/// checkpoint (or, for another problem, the tuning file).
+fn resume_run(
     dir: &Path,
     file: &Path,
     problem: &TuningProblem,
     opts: &TuneOptions,
-) -> CliResult<(Resumed, OptimizerConfig, u64)> {
+) -> CliResult<RunState> {
     let path = dir.join(CHECKPOINT_FILE);
     let bad = |why: String| CliError::Input(format!("{}: {why}", path.display()));
     let text = std::fs::read_to_string(&path)
         .map_err(|e| bad(format!("cannot read the checkpoint to resume from: {e}")))?;
-    let ck: Value =
-        serde_json::from_str(&text).map_err(|e| bad(format!("not a tuning checkpoint: {e}")))?;
-    if ck.get("format").and_then(Value::as_u64) != Some(CHECKPOINT_FORMAT) {
-        return Err(bad(format!(
-            "not a tuning checkpoint of format {CHECKPOINT_FORMAT}"
-        )));
-    }
-    let fp = ck.get("fingerprint").and_then(Value::as_str).unwrap_or("");
-    if fp != problem.fingerprint() {
-        return Err(CliError::Input(format!(
-            "{}: is not the tuning problem of the checkpoint in {} (fingerprint {} of this file and its base scenario, {fp} in the checkpoint); resume with the same, unchanged files",
-            file.display(),
-            dir.display(),
-            problem.fingerprint()
-        )));
-    }
-    let seed0 = ck
-        .get("seed")
-        .and_then(Value::as_u64)
-        .ok_or_else(|| bad("field `seed` missing".into()))?;
-    let cfg0: OptimizerConfig = serde_json::from_value(
-        ck.get("optimizer_config")
-            .cloned()
-            .ok_or_else(|| bad("field `optimizer_config` missing".into()))?,
-    )
-    .map_err(|e| bad(format!("field `optimizer_config`: {e}")))?;
-    let id0 = ck.get("settings").and_then(Value::as_str).unwrap_or("");
-    let seed = seed0;
+    let checkpoint = Checkpoint::from_json(&text).map_err(|e| bad(e.to_string()))?;
     let overridden =
         opts.optimizer.is_some() || opts.population.is_some() || opts.generations.is_some();
-    let kind0 = tune::optimizer_kind(&cfg0);
     let cfg = if overridden {
-        effective_config(problem, opts)?
+        Some(effective_config(problem, opts)?)
     } else {
-        cfg0
+        None
     };
-    let same_seed = opts.seed.is_none_or(|s| s == seed0);
-    // The stored configuration went through JSON: compare the fresh one by
-    // its fingerprint, which was taken before.
-    if !same_seed || (overridden && settings_id(&cfg, seed0) != id0) {
-        return Err(CliError::Input(format!(
-            "{}: --seed/--optimizer/--population/--generations differ from the run being resumed (seed {seed0}, {kind0}); give the same values or none",
+    RunState::resume(checkpoint, problem.fingerprint(), opts.seed, cfg).map_err(|e| match e {
+        CheckpointError::Problem { expected, found } => CliError::Input(format!(
+            "{}: is not the tuning problem of the checkpoint in {} (fingerprint {expected} of this file and its base scenario, {found} in the checkpoint); resume with the same, unchanged files",
+            file.display(),
             dir.display(),
-        )));
-    }
-    let optimizer = optim::restore(ck.get("state").unwrap_or(&Value::Null))
-        .map_err(|e| bad(format!("field `state`: {e}")))?;
-    let mut history = Vec::new();
-    for (k, r) in ck
-        .get("history")
-        .and_then(Value::as_array)
-        .ok_or_else(|| bad("field `history` missing".into()))?
-        .iter()
-        .enumerate()
-    {
-        let row = (|| {
-            Some(GenerationRow {
-                generation: r.get("generation")?.as_u64()? as usize,
-                best: unhex(r.get("best")?)?,
-                mean: unhex(r.get("mean")?)?,
-                worst: unhex(r.get("worst")?)?,
-                evaluations: r.get("evaluations")?.as_u64()? as usize,
-                wall_time_s: r.get("wall_time_s")?.as_f64()?,
-            })
-        })()
-        .ok_or_else(|| bad(format!("field `history[{k}]` malformed")))?;
-        history.push(row);
-    }
-    if history.len() != optimizer.generation() {
-        return Err(bad(
-            "history and optimizer state disagree on the generation".into(),
-        ));
-    }
-    let wall_time_s = ck.get("wall_time_s").and_then(Value::as_f64).unwrap_or(0.0);
-    Ok((
-        Resumed {
-            optimizer,
-            history,
-            wall_time_s,
-        },
-        cfg,
-        seed,
-    ))
+        )),
+        CheckpointError::Settings { seed, kind } => CliError::Input(format!(
+            "{}: --seed/--optimizer/--population/--generations differ from the run being resumed (seed {seed}, {kind}); give the same values or none",
+            dir.display(),
+        )),
+        other => bad(other.to_string()),
+    })
 }
 
-/// What identifies a run in its checkpoint.
-struct RunId<'a> {
-    problem: &'a TuningProblem,
-    file: &'a Path,
-    cfg: &'a OptimizerConfig,
-    seed: u64,
-}
-
-fn write_checkpoint(
-    dir: &Path,
-    id: &RunId,
-    opt: &dyn Optimizer,
-    history: &[GenerationRow],
-    wall_time_s: f64,
-) -> CliResult {
-    let rows: Vec<Value> = history
-        .iter()
-        .map(|r| {
-            json!({
-                "generation": r.generation,
-                "best": hex(r.best),
-                "mean": hex(r.mean),
-                "worst": hex(r.worst),
-                "evaluations": r.evaluations,
-                "wall_time_s": r.wall_time_s,
-            })
-        })
-        .collect();
-    let v = json!({
-        "format": CHECKPOINT_FORMAT,
-        "tuning_file": id.file.display().to_string(),
-        "fingerprint": id.problem.fingerprint(),
-        "seed": id.seed,
-        "settings": settings_id(id.cfg, id.seed),
-        "optimizer_config": id.cfg,
-        "generation": opt.generation(),
-        "evaluations": opt.evaluations(),
-        "wall_time_s": wall_time_s,
-        "history": rows,
-        "state": opt.state(),
-    });
-    let text = serde_json::to_string(&v).map_err(|e| CliError::Other(e.to_string()))?;
+/// Writes `checkpoint` to `DIR/checkpoint.json` atomically: to a temporary
+/// file in the same folder, then renamed over the old one.
+fn write_checkpoint(dir: &Path, checkpoint: &Checkpoint) -> CliResult {
     let path = dir.join(CHECKPOINT_FILE);
+    let text = checkpoint
+        .to_json()
+        .map_err(|e| CliError::Other(format!("{}: {e}", path.display())))?;
     let tmp = dir.join(format!("{CHECKPOINT_FILE}.tmp"));
     let io = |e: std::io::Error| CliError::Other(format!("{}: {e}", path.display()));
     std::fs::write(&tmp, text).map_err(io)?;
@@ -349,19 +213,20 @@ fn write_checkpoint(
 }
 
 fn effective_config(problem: &TuningProblem, opts: &TuneOptions) -> CliResult<OptimizerConfig> {
-    let cfg = tune::override_optimizer(
-        &problem.optimizer,
-        problem.dim(),
-        opts.optimizer.as_deref(),
-        opts.population,
-        opts.generations,
-    )
-    .map_err(|e| CliError::Input(format!("--optimizer: {e}")))?;
+    let cfg = problem
+        .optimizer
+        .with_overrides(
+            problem.dim(),
+            opts.optimizer.as_deref(),
+            opts.population,
+            opts.generations,
+        )
+        .map_err(|e| CliError::Input(format!("--optimizer: {e}")))?;
     // Builds once to report bad overrides (population 1, …) as input errors.
     cfg.build(problem.dim(), 0, None).map_err(|e| {
         CliError::Input(format!(
             "--population/--generations: {e} (optimizer {})",
-            tune::optimizer_kind(&cfg)
+            cfg.kind()
         ))
     })?;
     Ok(cfg)
@@ -427,9 +292,44 @@ impl Progress {
     }
 }
 
+/// The executor's observer: progress on stderr, checkpoints into a folder.
+struct CliObserver<'a> {
+    show: bool,
+    progress: Progress,
+    checkpoint_dir: Option<&'a Path>,
+}
+
+impl Observer for CliObserver<'_> {
+    fn on_start(&mut self, plan: &Plan) {
+        self.progress = Progress::new(
+            self.show,
+            plan.planned_evaluations,
+            plan.evaluations_done,
+            plan.max_generations,
+        );
+    }
+
+    fn on_evaluation(&self) {
+        self.progress.tick();
+    }
+
+    fn on_generation(&mut self, r: &Report<'_>) {
+        self.progress
+            .generation(r.row, r.plan.max_generations, r.evaluations_per_s, r.eta_s);
+    }
+
+    fn on_checkpoint(&mut self, checkpoint: &Checkpoint) -> Result<(), ObserverError> {
+        match self.checkpoint_dir {
+            Some(dir) => write_checkpoint(dir, checkpoint).map_err(|e| e.to_string().into()),
+            None => Ok(()),
+        }
+    }
+}
+
 /// Runs a tuning file to the end without writing outputs (only the
 /// checkpoint, if `opts.checkpoint_dir` is set) and returns the result;
-/// used by `tune` and by `reproduce`.
+/// used by `tune` and by `reproduce`. The run itself is the library's
+/// [`Executor`].
 ///
 /// # Errors
 /// [`CliError::Input`] for a bad tuning file, overrides or checkpoint,
@@ -441,15 +341,8 @@ pub fn run_tuning(file: &Path, opts: &TuneOptions) -> CliResult<TuningRun> {
         Some(n) => n,
         None => std::thread::available_parallelism().map_or(1, usize::from),
     };
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| CliError::Other(format!("cannot start {threads} threads: {e}")))?;
-    let (mut opt, cfg, seed, mut history, wall0) = match (&opts.checkpoint_dir, opts.resume) {
-        (Some(dir), true) => {
-            let (r, cfg, seed) = read_checkpoint(dir, file, &problem, opts)?;
-            (r.optimizer, cfg, seed, r.history, r.wall_time_s)
-        }
+    let run = match (&opts.checkpoint_dir, opts.resume) {
+        (Some(dir), true) => resume_run(dir, file, &problem, opts)?,
         (None, true) => {
             return Err(CliError::Input(
                 "resume needs the folder of the checkpoint".into(),
@@ -463,93 +356,50 @@ pub fn run_tuning(file: &Path, opts: &TuneOptions) -> CliResult<TuningRun> {
             }
             let cfg = effective_config(&problem, opts)?;
             let seed = opts.seed.unwrap_or(problem.seed);
-            let opt = problem
-                .build_optimizer(&cfg, seed)
-                .map_err(|e| CliError::Input(format!("{}: {e}", file.display())))?;
-            (opt, cfg, seed, Vec::new(), 0.0)
+            problem
+                .start(&cfg, seed)
+                .map_err(|e| CliError::Input(format!("{}: {e}", file.display())))?
         }
     };
-    let dim = problem.dim();
-    let max_gen = tune::max_generations(&cfg, dim);
-    let planned = tune::planned_evaluations(&cfg, dim);
+    let mut run = run.with_label(file.display().to_string());
     let stop_after: Option<usize> = std::env::var(STOP_AFTER_ENV)
         .ok()
         .and_then(|s| s.trim().parse().ok());
-    let evals_at_start = opt.evaluations();
-    let progress = Progress::new(opts.progress, planned, evals_at_start, max_gen);
-    let t0 = Instant::now();
-    let mut interrupted = false;
-    while opt.stop_reason().is_none() {
-        let candidates = opt.ask();
-        let objectives: Vec<f64> = pool.install(|| {
-            candidates
-                .par_iter()
-                .map(|x| {
-                    let f = problem.evaluate(x).objective;
-                    progress.tick();
-                    f
-                })
-                .collect()
-        });
-        opt.tell(&objectives)
-            .map_err(|e| CliError::Other(format!("optimizer: {e}")))?;
-        let n = objectives.len().max(1) as f64;
-        let row = GenerationRow {
-            generation: opt.generation(),
-            best: opt.best().map_or(f64::INFINITY, |b| b.1),
-            mean: objectives.iter().sum::<f64>() / n,
-            worst: objectives.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-            evaluations: opt.evaluations(),
-            wall_time_s: wall0 + t0.elapsed().as_secs_f64(),
-        };
-        let elapsed = t0.elapsed().as_secs_f64().max(1e-9);
-        let rate = (opt.evaluations() - evals_at_start) as f64 / elapsed;
-        let eta = planned.saturating_sub(opt.evaluations()) as f64 / rate.max(1e-9);
-        progress.generation(&row, max_gen, rate, eta);
-        history.push(row);
-        if let Some(dir) = &opts.checkpoint_dir {
-            let id = RunId {
-                problem: &problem,
-                file,
-                cfg: &cfg,
-                seed,
-            };
-            write_checkpoint(
-                dir,
-                &id,
-                opt.as_ref(),
-                &history,
-                wall0 + t0.elapsed().as_secs_f64(),
-            )?;
-        }
-        if stop_after == Some(opt.generation()) && opt.stop_reason().is_none() {
-            interrupted = true;
-            break;
-        }
-    }
-    progress.finish();
-    let session = t0.elapsed().as_secs_f64();
-    let evaluations_per_s = (opt.evaluations() - evals_at_start) as f64 / session.max(1e-9);
-    let (best_x, best_objective) = opt
+    let mut observer = CliObserver {
+        show: opts.progress,
+        progress: Progress::Off,
+        checkpoint_dir: opts.checkpoint_dir.as_deref(),
+    };
+    let outcome = Executor::new()
+        .threads(threads)
+        .stop_after(stop_after)
+        .run(&mut run, |x| problem.objective(x), &mut observer)
+        .map_err(|e| match e {
+            ExecError::NoThreads => CliError::Input("--threads: must be at least 1".into()),
+            other => CliError::Other(other.to_string()),
+        })?;
+    observer.progress.finish();
+    let evaluations_per_s = outcome.evaluations as f64 / outcome.wall_time_s.max(1e-9);
+    let (best_x, best_objective) = run
         .best()
-        .unwrap_or_else(|| (vec![0.5; dim], f64::INFINITY));
+        .unwrap_or_else(|| (vec![0.5; problem.dim()], f64::INFINITY));
     let best = problem.evaluate(&best_x);
     let base = problem.evaluate_base();
     Ok(TuningRun {
         file: file.to_path_buf(),
-        seed,
-        config: cfg,
-        history,
+        seed: run.seed(),
+        config: run.config().clone(),
         best_x,
         best_objective,
         best,
         base,
-        evaluations: opt.evaluations(),
-        wall_time_s: wall0 + session,
+        evaluations: run.evaluations(),
+        wall_time_s: run.wall_time_s(),
         evaluations_per_s,
         threads,
-        stop_reason: opt.stop_reason(),
-        interrupted,
+        stop_reason: run.stop_reason(),
+        interrupted: !matches!(outcome.stop, Stop::Finished(_)),
+        history: run.into_history(),
         problem,
     })
 }
@@ -616,7 +466,7 @@ pub fn summary_json(run: &TuningRun) -> Value {
         "scenario": run.problem.base_scenario().name,
         "objective": run.problem.objective,
         "penalties": run.problem.penalties,
-        "optimizer": tune::optimizer_kind(&run.config),
+        "optimizer": run.config.kind(),
         "optimizer_config": run.config,
         "seed": run.seed,
         "stop_reason": run.stop_reason,
@@ -642,7 +492,7 @@ pub fn write_outputs(dir: &Path, run: &TuningRun) -> CliResult {
     let mut head = format!(
         "# Tuned by `rotorsync tune {}` ({}, seed {}, {} evaluations): objective {} (base scenario: {}).\n",
         run.file.display(),
-        tune::optimizer_kind(&run.config),
+        run.config.kind(),
         run.seed,
         run.evaluations,
         run.best_objective,
@@ -693,7 +543,7 @@ pub fn write_outputs(dir: &Path, run: &TuningRun) -> CliResult {
             &format!(
                 "Convergence: {} ({}, seed {})",
                 run.problem.name,
-                tune::optimizer_kind(&run.config),
+                run.config.kind(),
                 run.seed
             ),
             "generation",
@@ -709,7 +559,7 @@ fn print_result(run: &TuningRun, dir: &Path) {
     println!(
         "{}: {} seed {}, {} generations, {} evaluations in {:.1} s ({:.1} evaluations/s on {} thread{}){} -> {}",
         run.problem.name,
-        tune::optimizer_kind(&run.config),
+        run.config.kind(),
         run.seed,
         run.history.len(),
         run.evaluations,

@@ -13,10 +13,21 @@
 //! → objective from the metrics + penalties
 //! ```
 //!
-//! No IO happens here: the caller reads the files and hands the text in.
+//! [`executor`] runs an optimizer against the problem: batches evaluated in
+//! parallel, a [`Checkpoint`] after each, resume, stop conditions and an
+//! [`Observer`] for progress.
+//!
+//! No IO happens here: the caller reads the files and hands the text in, and
+//! stores the checkpoints it is handed.
 
+pub mod executor;
 pub mod optim;
 pub mod path;
+
+pub use executor::{
+    CHECKPOINT_FORMAT, Checkpoint, CheckpointError, ExecError, Executor, GenerationRow, Observer,
+    ObserverError, Outcome, Plan, Report, RunState, Stop, evaluate_batch, settings_id,
+};
 
 use crate::metrics::Metrics;
 use crate::metrics::opi::OpiWeights;
@@ -746,6 +757,27 @@ impl TuningProblem {
         seed: u64,
     ) -> Result<Box<dyn optim::Optimizer>, optim::OptimError> {
         cfg.build(self.dim(), seed, self.initial_point().as_deref())
+    }
+
+    /// A fresh [`RunState`] of the optimizer `cfg` seeded with `seed` (built
+    /// by [`TuningProblem::build_optimizer`]), for [`Executor::run`] with
+    /// [`TuningProblem::objective`].
+    ///
+    /// # Errors
+    /// [`optim::OptimError`] for a configuration that does not build.
+    pub fn start(&self, cfg: &OptimizerConfig, seed: u64) -> Result<RunState, optim::OptimError> {
+        Ok(RunState::new(
+            self.build_optimizer(cfg, seed)?,
+            cfg.clone(),
+            seed,
+            self.fingerprint(),
+        ))
+    }
+
+    /// The objective of the unit point `x` ([`TuningProblem::evaluate`]'s),
+    /// the function the executor minimises.
+    pub fn objective(&self, x: &[f64]) -> f64 {
+        self.evaluate(x).objective
     }
 
     fn failure_penalty(&self, t_final: f64, t_end: f64) -> f64 {
