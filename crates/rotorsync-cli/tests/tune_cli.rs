@@ -362,3 +362,104 @@ fn bad_input_exits_2_with_one_line() {
     let e = input_error(&["--out", out], &tmp.path().join("absent.toml"));
     assert!(e.contains("absent.toml: cannot read"), "{e}");
 }
+
+/// A checkpoint written by the release before the library executor
+/// (`tests/fixtures/checkpoint-v1`, format 1, see its README) still resumes,
+/// to that release's uninterrupted result and to this build's, bit for bit.
+#[test]
+fn a_checkpoint_of_the_previous_release_resumes_to_the_uninterrupted_result() {
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/checkpoint-v1");
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("small.toml");
+    std::fs::copy(fixtures.join("small.toml"), &file).unwrap();
+    for (kind, args) in [
+        ("ga", &[][..]),
+        (
+            "cmaes",
+            &[
+                "--optimizer",
+                "cmaes",
+                "--population",
+                "6",
+                "--generations",
+                "4",
+            ][..],
+        ),
+        (
+            "de",
+            &[
+                "--optimizer",
+                "de",
+                "--population",
+                "6",
+                "--generations",
+                "4",
+            ][..],
+        ),
+    ] {
+        let part = tmp.path().join(format!("{kind}-part"));
+        std::fs::create_dir_all(&part).unwrap();
+        std::fs::copy(
+            fixtures.join(format!("{kind}.checkpoint.json")),
+            part.join("checkpoint.json"),
+        )
+        .unwrap();
+        ok(&bin()
+            .args(["tune", "--quiet", "--resume"])
+            .arg(&part)
+            .arg(&file)
+            .output()
+            .unwrap());
+        let expected: Value = serde_json::from_str(
+            &std::fs::read_to_string(fixtures.join(format!("{kind}.expected.json"))).unwrap(),
+        )
+        .unwrap();
+        let (objective, unit, params) = best_bits(&part);
+        assert_eq!(objective, expected["objective_hex"], "{kind}");
+        assert_eq!(unit, expected["unit_hex"], "{kind}");
+        assert_eq!(params, expected["parameters_hex"], "{kind}");
+        assert_eq!(
+            serde_json::json!(history(&part)),
+            expected["history"],
+            "{kind}"
+        );
+        let s = summary(&part);
+        assert_eq!(s["optimizer"], kind);
+        assert_eq!(s["evaluations"], expected["evaluations"], "{kind}");
+        // The same run uninterrupted with this build.
+        let full = tmp.path().join(format!("{kind}-full"));
+        let mut full_args = vec!["--seed", "1"];
+        full_args.extend_from_slice(args);
+        ok(&tune(&file, &full, &full_args));
+        assert_eq!(best_bits(&full), best_bits(&part), "{kind}");
+        assert_eq!(history(&full), history(&part), "{kind}");
+        assert_eq!(
+            std::fs::read_to_string(full.join("best.toml")).unwrap(),
+            std::fs::read_to_string(part.join("best.toml")).unwrap(),
+            "{kind}"
+        );
+    }
+}
+
+#[test]
+fn a_checkpoint_of_another_format_is_refused_naming_the_version() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = write(tmp.path(), "small.toml", SMALL);
+    let part = tmp.path().join("part");
+    ok(&bin()
+        .env("ROTORSYNC_TUNE_STOP_AFTER", "1")
+        .arg("tune")
+        .arg(&file)
+        .arg("--out")
+        .arg(&part)
+        .arg("--quiet")
+        .output()
+        .unwrap());
+    let path = part.join("checkpoint.json");
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert!(!part.join("checkpoint.json.tmp").exists());
+    std::fs::write(&path, text.replace("\"format\":1", "\"format\":7")).unwrap();
+    let e = input_error(&["--resume", part.to_str().unwrap()], &file);
+    assert!(e.contains("checkpoint.json: checkpoint format 7"), "{e}");
+    assert!(e.contains("reads format 1"), "{e}");
+}

@@ -501,3 +501,54 @@ fn initial_values_seed_the_first_generation() {
     assert_eq!(opt.ask()[0], x0);
     assert!(load(SMALL).unwrap().initial_point().is_none());
 }
+
+/// The checkpoints of format 1 that the release before the library executor
+/// wrote (`crates/rotorsync-cli/tests/fixtures/checkpoint-v1`, see its
+/// README) resume through the library to that release's uninterrupted result,
+/// bit for bit; their settings identity is the one the library computes.
+#[test]
+fn checkpoints_of_the_previous_release_resume_to_its_results() {
+    use rotorsync::tune::optim::hex_bits;
+    use rotorsync::tune::{Checkpoint, Executor, RunState, Stop, settings_id};
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../rotorsync-cli/tests/fixtures/checkpoint-v1");
+    let text = std::fs::read_to_string(dir.join("small.toml")).unwrap();
+    let problem = TuningProblem::from_toml_str(&text, "small", |_| Err("inline".into())).unwrap();
+    for kind in ["ga", "cmaes", "de"] {
+        let ck = std::fs::read_to_string(dir.join(format!("{kind}.checkpoint.json"))).unwrap();
+        let expected: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.join(format!("{kind}.expected.json"))).unwrap(),
+        )
+        .unwrap();
+        let ck = Checkpoint::from_json(&ck).unwrap();
+        assert_eq!(ck.generation, 2, "{kind}");
+        assert_eq!(
+            settings_id(&ck.optimizer_config, ck.seed),
+            ck.settings,
+            "{kind}"
+        );
+        let mut run = RunState::resume(ck, problem.fingerprint(), Some(1), None).unwrap();
+        assert_eq!(run.config().kind(), kind);
+        let out = Executor::new()
+            .threads(2)
+            .run(&mut run, |x| problem.objective(x), &mut ())
+            .unwrap();
+        assert!(matches!(out.stop, Stop::Finished(_)), "{kind}");
+        let (x, f) = run.best().unwrap();
+        assert_eq!(hex_bits(f), expected["objective_hex"], "{kind}");
+        let unit: Vec<String> = x.iter().map(|v| hex_bits(*v)).collect();
+        assert_eq!(serde_json::json!(unit), expected["unit_hex"], "{kind}");
+        let mut history = vec!["generation,best,mean,worst,evaluations".to_string()];
+        history.extend(run.history().iter().map(|r| {
+            format!(
+                "{},{},{},{},{}",
+                r.generation, r.best, r.mean, r.worst, r.evaluations
+            )
+        }));
+        assert_eq!(serde_json::json!(history), expected["history"], "{kind}");
+        assert_eq!(
+            run.evaluations() as u64,
+            expected["evaluations"].as_u64().unwrap()
+        );
+    }
+}

@@ -607,3 +607,349 @@ impl Executor {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::optim::testfns::{rastrigin, sphere};
+    use super::super::optim::{CmaEsConfig, DeConfig, GaConfig};
+    use super::*;
+    use std::sync::atomic::AtomicUsize;
+
+    /// A small configuration of each optimizer (a few generations each).
+    fn configs() -> Vec<OptimizerConfig> {
+        vec![
+            OptimizerConfig::Ga(GaConfig {
+                population: 12,
+                generations: 7,
+                ..GaConfig::default()
+            }),
+            OptimizerConfig::Ga(GaConfig {
+                population: 12,
+                generations: 7,
+                generations_per_dim: None,
+                ..GaConfig::matlab_like()
+            }),
+            OptimizerConfig::CmaEs(CmaEsConfig {
+                generations: 9,
+                ..CmaEsConfig::default()
+            }),
+            OptimizerConfig::De(DeConfig {
+                population: Some(10),
+                generations: 6,
+                ..DeConfig::default()
+            }),
+        ]
+    }
+
+    const DIM: usize = 4;
+    const FINGERPRINT: &str = "0123456789abcdef";
+
+    fn start(cfg: &OptimizerConfig, seed: u64) -> RunState {
+        let opt = cfg.build(DIM, seed, None).unwrap();
+        RunState::new(opt, cfg.clone(), seed, FINGERPRINT)
+    }
+
+    /// Records what the executor reports.
+    #[derive(Default)]
+    struct Recorder {
+        plans: Vec<Plan>,
+        evaluations: AtomicUsize,
+        rows: Vec<GenerationRow>,
+        checkpoints: Vec<String>,
+        fail_checkpoint_at: Option<usize>,
+        stop_at: Option<(usize, Arc<AtomicBool>)>,
+    }
+
+    impl Observer for Recorder {
+        fn on_start(&mut self, plan: &Plan) {
+            self.plans.push(*plan);
+        }
+        fn on_evaluation(&self) {
+            self.evaluations.fetch_add(1, Ordering::SeqCst);
+        }
+        fn on_generation(&mut self, report: &Report<'_>) {
+            self.rows.push(report.row.clone());
+            if let Some((g, flag)) = &self.stop_at
+                && report.row.generation == *g
+            {
+                flag.store(true, Ordering::SeqCst);
+            }
+        }
+        fn on_checkpoint(&mut self, checkpoint: &Checkpoint) -> Result<(), ObserverError> {
+            if self.fail_checkpoint_at == Some(checkpoint.generation) {
+                return Err("disk full".into());
+            }
+            self.checkpoints.push(checkpoint.to_json()?);
+            Ok(())
+        }
+    }
+
+    /// Everything of a run that must be bit-identical: the history less the
+    /// wall times, the best point and objective, the counters, the stop.
+    fn outcome_bits(run: &RunState) -> (Vec<[u64; 5]>, Vec<u64>, u64, usize, Option<StopReason>) {
+        let rows = run
+            .history()
+            .iter()
+            .map(|r| {
+                [
+                    r.generation as u64,
+                    r.best.to_bits(),
+                    r.mean.to_bits(),
+                    r.worst.to_bits(),
+                    r.evaluations as u64,
+                ]
+            })
+            .collect();
+        let (x, f) = run.best().unwrap();
+        (
+            rows,
+            x.iter().map(|v| v.to_bits()).collect(),
+            f.to_bits(),
+            run.evaluations(),
+            run.stop_reason(),
+        )
+    }
+
+    #[test]
+    fn results_do_not_depend_on_the_number_of_threads() {
+        for cfg in configs() {
+            let mut reference = start(&cfg, 5);
+            let out = Executor::new()
+                .run(&mut reference, rastrigin, &mut ())
+                .unwrap();
+            assert!(matches!(out.stop, Stop::Finished(_)), "{}", cfg.kind());
+            for threads in [1, 2, 4] {
+                let mut run = start(&cfg, 5);
+                let mut rec = Recorder::default();
+                let out = Executor::new()
+                    .threads(threads)
+                    .run(&mut run, rastrigin, &mut rec)
+                    .unwrap();
+                assert_eq!(out.threads, threads);
+                assert_eq!(
+                    outcome_bits(&run),
+                    outcome_bits(&reference),
+                    "{} on {threads} threads",
+                    cfg.kind()
+                );
+                // And the final optimizer states agree bit for bit.
+                assert_eq!(run.optimizer().state(), reference.optimizer().state());
+                // Every evaluation and generation was reported.
+                assert_eq!(rec.evaluations.load(Ordering::SeqCst), run.evaluations());
+                assert_eq!(out.evaluations, run.evaluations());
+                assert_eq!(rec.rows, run.history());
+                assert_eq!(rec.checkpoints.len(), run.generation());
+                assert_eq!(
+                    rec.plans,
+                    [Plan {
+                        planned_evaluations: cfg.planned_evaluations(DIM),
+                        max_generations: cfg.max_generations(DIM),
+                        evaluations_done: 0,
+                        generations_done: 0,
+                    }]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_run_killed_after_any_generation_resumes_bit_identically() {
+        for cfg in configs() {
+            let mut full = start(&cfg, 9);
+            Executor::new().run(&mut full, sphere, &mut ()).unwrap();
+            let n = full.generation();
+            assert!(n >= 3, "{}", cfg.kind());
+            for k in [1, 2, n - 1] {
+                let mut part = start(&cfg, 9);
+                let mut rec = Recorder::default();
+                let out = Executor::new()
+                    .threads(2)
+                    .stop_after(Some(k))
+                    .run(&mut part, sphere, &mut rec)
+                    .unwrap();
+                assert_eq!(out.stop, Stop::AfterGeneration(k), "{}", cfg.kind());
+                assert_eq!(part.generation(), k);
+                // Only the text of the last checkpoint survives the "kill".
+                let text = rec.checkpoints.pop().unwrap();
+                drop(part);
+                let ck = Checkpoint::from_json(&text).unwrap();
+                assert_eq!((ck.format, ck.generation), (CHECKPOINT_FORMAT, k));
+                let mut resumed = RunState::resume(ck, FINGERPRINT, Some(9), None).unwrap();
+                let mut rec = Recorder::default();
+                let out = Executor::new()
+                    .threads(1)
+                    .run(&mut resumed, sphere, &mut rec)
+                    .unwrap();
+                assert!(matches!(out.stop, Stop::Finished(_)));
+                assert_eq!(rec.plans[0].generations_done, k);
+                assert_eq!(
+                    outcome_bits(&resumed),
+                    outcome_bits(&full),
+                    "{} resumed after {k}",
+                    cfg.kind()
+                );
+                assert_eq!(resumed.optimizer().state(), full.optimizer().state());
+                assert_eq!(
+                    out.evaluations,
+                    full.evaluations() - rec.plans[0].evaluations_done
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_checkpoint_of_another_format_is_refused_naming_the_version() {
+        let mut run = start(&configs()[0], 1);
+        Executor::new()
+            .stop_after(Some(1))
+            .run(&mut run, sphere, &mut ())
+            .unwrap();
+        let text = run.checkpoint().to_json().unwrap();
+        assert!(text.contains("\"format\":1"), "{text}");
+        let other = text.replace("\"format\":1", "\"format\":2");
+        let e = Checkpoint::from_json(&other).unwrap_err();
+        assert_eq!(e, CheckpointError::Format { found: 2 });
+        let msg = e.to_string();
+        assert!(
+            msg.contains("format 2") && msg.contains("format 1"),
+            "{msg}"
+        );
+        // No format at all, or not JSON: not a checkpoint.
+        let none = text.replace("\"format\":1,", "");
+        assert!(matches!(
+            Checkpoint::from_json(&none),
+            Err(CheckpointError::Malformed(_))
+        ));
+        assert!(matches!(
+            Checkpoint::from_json("{\"format\":\"one\"}"),
+            Err(CheckpointError::Malformed(_))
+        ));
+        assert!(matches!(
+            Checkpoint::from_json("not json"),
+            Err(CheckpointError::Malformed(_))
+        ));
+        // A history row with a float that is not a bit pattern is malformed.
+        let ck = Checkpoint::from_json(&text).unwrap();
+        let bits = crate::tune::optim::hex_bits(ck.history[0].best);
+        let bad = text.replacen(&bits, "0.25", 1);
+        assert!(matches!(
+            Checkpoint::from_json(&bad),
+            Err(CheckpointError::Malformed(_))
+        ));
+    }
+
+    #[test]
+    fn resume_refuses_another_problem_other_settings_and_inconsistent_checkpoints() {
+        let cfg = configs()[2].clone();
+        let mut run = start(&cfg, 3);
+        Executor::new()
+            .stop_after(Some(2))
+            .run(&mut run, sphere, &mut ())
+            .unwrap();
+        let ck = run.checkpoint();
+        assert!(matches!(
+            RunState::resume(ck.clone(), "ffffffffffffffff", None, None),
+            Err(CheckpointError::Problem { .. })
+        ));
+        assert_eq!(
+            RunState::resume(ck.clone(), FINGERPRINT, Some(4), None).err(),
+            Some(CheckpointError::Settings {
+                seed: 3,
+                kind: "cmaes"
+            })
+        );
+        let mut other = cfg.clone();
+        other.set_budget(None, Some(50));
+        assert!(matches!(
+            RunState::resume(ck.clone(), FINGERPRINT, None, Some(other)),
+            Err(CheckpointError::Settings { .. })
+        ));
+        // The same settings spelled out are accepted.
+        assert!(RunState::resume(ck.clone(), FINGERPRINT, Some(3), Some(cfg)).is_ok());
+        let mut short = ck.clone();
+        short.history.pop();
+        assert_eq!(
+            RunState::resume(short, FINGERPRINT, None, None).err(),
+            Some(CheckpointError::History {
+                rows: 1,
+                generation: 2
+            })
+        );
+        let mut broken = ck;
+        broken.state["dim"] = serde_json::json!(7);
+        assert!(matches!(
+            RunState::resume(broken, FINGERPRINT, None, None),
+            Err(CheckpointError::State(_))
+        ));
+    }
+
+    #[test]
+    fn stop_flag_and_failing_checkpoints_end_the_run_keeping_the_batches_done() {
+        let cfg = configs()[0].clone();
+        // A flag set before the start: nothing is evaluated.
+        let flag = Arc::new(AtomicBool::new(true));
+        let mut run = start(&cfg, 1);
+        let out = Executor::new()
+            .stop_flag(flag.clone())
+            .run(&mut run, sphere, &mut ())
+            .unwrap();
+        assert_eq!(
+            (out.stop, out.evaluations, run.generation()),
+            (Stop::Requested, 0, 0)
+        );
+        // Set during generation 3 (as a Ctrl-C handler would): the run ends
+        // after that batch and resumes to the uninterrupted result.
+        flag.store(false, Ordering::SeqCst);
+        let mut rec = Recorder {
+            stop_at: Some((3, flag.clone())),
+            ..Recorder::default()
+        };
+        let out = Executor::new()
+            .stop_flag(flag)
+            .run(&mut run, sphere, &mut rec)
+            .unwrap();
+        assert_eq!((out.stop, run.generation()), (Stop::Requested, 3));
+        let ck = Checkpoint::from_json(rec.checkpoints.last().unwrap()).unwrap();
+        let mut resumed = RunState::resume(ck, FINGERPRINT, None, None).unwrap();
+        Executor::new().run(&mut resumed, sphere, &mut ()).unwrap();
+        let mut full = start(&cfg, 1);
+        Executor::new().run(&mut full, sphere, &mut ()).unwrap();
+        assert_eq!(outcome_bits(&resumed), outcome_bits(&full));
+        // A checkpoint that cannot be stored stops the run with that error.
+        let mut run = start(&cfg, 1);
+        let mut rec = Recorder {
+            fail_checkpoint_at: Some(2),
+            ..Recorder::default()
+        };
+        let e = Executor::new().run(&mut run, sphere, &mut rec).unwrap_err();
+        assert!(matches!(e, ExecError::Observer(_)));
+        assert_eq!(e.to_string(), "disk full");
+        assert_eq!(run.generation(), 2);
+        assert_eq!(run.history().len(), 2);
+        // No threads is refused.
+        assert!(matches!(
+            Executor::new().threads(0).run(&mut run, sphere, &mut ()),
+            Err(ExecError::NoThreads)
+        ));
+    }
+
+    #[test]
+    fn batches_keep_their_order_on_any_pool() {
+        let candidates: Vec<Vec<f64>> = (0..97).map(|i| vec![i as f64 / 97.0, 0.5]).collect();
+        let serial: Vec<f64> = candidates.iter().map(|x| rastrigin(x)).collect();
+        let count = AtomicUsize::new(0);
+        let global = evaluate_batch(None, &candidates, rastrigin, || {
+            count.fetch_add(1, Ordering::SeqCst);
+        });
+        assert_eq!(global, serial);
+        assert_eq!(count.load(Ordering::SeqCst), 97);
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(3)
+            .build()
+            .unwrap();
+        assert_eq!(
+            evaluate_batch(Some(&pool), &candidates, rastrigin, || {}),
+            serial
+        );
+    }
+}
