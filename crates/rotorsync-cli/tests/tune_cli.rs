@@ -446,13 +446,12 @@ fn a_checkpoint_of_another_format_is_refused_naming_the_version() {
     let tmp = tempfile::tempdir().unwrap();
     let file = write(tmp.path(), "small.toml", SMALL);
     let part = tmp.path().join("part");
-    ok(&bin()
-        .env("ROTORSYNC_TUNE_STOP_AFTER", "1")
-        .arg("tune")
-        .arg(&file)
-        .arg("--out")
+    let mut stopped = bin();
+    stopped.env("ROTORSYNC_TUNE_STOP_AFTER", "1");
+    ok(&stopped
+        .args(["tune", "--quiet", "--out"])
         .arg(&part)
-        .arg("--quiet")
+        .arg(&file)
         .output()
         .unwrap());
     let path = part.join("checkpoint.json");

@@ -28,7 +28,7 @@
 use super::exact::exact_via_json;
 use super::{
     Algorithm, Core, Kind, OptimError, StopReason, clip_unit, fitness_key, ranking, require,
-    require_state,
+    require_state, set_budget_fields,
 };
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 use serde::{Deserialize, Serialize};
@@ -180,41 +180,12 @@ pub struct CmaEs {
     recent_best: Vec<f64>,
     /// Counters, the clipped samples as asked, best so far.
     #[serde(flatten)]
-    core: Core,
+    pub(super) core: Core,
     #[serde(skip)]
     params: Params,
 }
 
 impl CmaEs {
-    /// A CMA-ES for `dim` variables with mean `initial` (default the centre).
-    pub(crate) fn new(
-        config: CmaEsConfig,
-        dim: usize,
-        seed: u64,
-        initial: Option<&[f64]>,
-    ) -> Result<Self, OptimError> {
-        config.validate(dim)?;
-        let lambda = config.lambda(dim);
-        let identity = DMatrix::<f64>::identity(dim, dim);
-        let mut opt = Self {
-            lambda,
-            mean: initial.map_or_else(|| vec![0.5; dim], <[f64]>::to_vec),
-            sigma: config.sigma0,
-            cov: identity.as_slice().to_vec(),
-            basis: identity.as_slice().to_vec(),
-            scales: vec![1.0; dim],
-            p_sigma: vec![0.0; dim],
-            p_c: vec![0.0; dim],
-            pending_y: Vec::new(),
-            recent_best: Vec::new(),
-            core: Core::new(dim, seed, Vec::new()),
-            params: Params::new(dim, lambda),
-            config,
-        };
-        opt.sample();
-        Ok(opt)
-    }
-
     /// Unclipped sample `m + σ·y`.
     fn point(&self, y: &[f64]) -> Vec<f64> {
         self.mean
@@ -388,12 +359,35 @@ impl CmaEs {
 }
 
 impl Algorithm for CmaEs {
-    fn core(&self) -> &Core {
-        &self.core
-    }
+    type Config = CmaEsConfig;
 
-    fn core_mut(&mut self) -> &mut Core {
-        &mut self.core
+    /// A CMA-ES for `dim` variables with mean `initial` (default the centre).
+    fn new(
+        config: CmaEsConfig,
+        dim: usize,
+        seed: u64,
+        initial: Option<&[f64]>,
+    ) -> Result<Self, OptimError> {
+        config.validate(dim)?;
+        let lambda = config.lambda(dim);
+        let identity = DMatrix::<f64>::identity(dim, dim);
+        let mut opt = Self {
+            lambda,
+            mean: initial.map_or_else(|| vec![0.5; dim], <[f64]>::to_vec),
+            sigma: config.sigma0,
+            cov: identity.as_slice().to_vec(),
+            basis: identity.as_slice().to_vec(),
+            scales: vec![1.0; dim],
+            p_sigma: vec![0.0; dim],
+            p_c: vec![0.0; dim],
+            pending_y: Vec::new(),
+            recent_best: Vec::new(),
+            core: Core::new(dim, seed, Vec::new()),
+            params: Params::new(dim, lambda),
+            config,
+        };
+        opt.sample();
+        Ok(opt)
     }
 
     fn advance(&mut self, _told: Vec<Vec<f64>>, fitness: &[f64]) {
@@ -443,10 +437,6 @@ exact_via_json!(CmaEsConfig);
 impl Kind for CmaEsConfig {
     type Optimizer = CmaEs;
 
-    fn build(&self, dim: usize, seed: u64, initial: Option<&[f64]>) -> Result<CmaEs, OptimError> {
-        CmaEs::new(self.clone(), dim, seed, initial)
-    }
-
     fn population_size(&self, dim: usize) -> usize {
         self.lambda(dim)
     }
@@ -456,18 +446,17 @@ impl Kind for CmaEsConfig {
     }
 
     fn set_budget(&mut self, population: Option<usize>, generations: Option<usize>) {
-        if population.is_some() {
-            self.population = population;
-        }
-        if let Some(g) = generations {
-            self.generations = g;
-        }
+        set_budget_fields(
+            (&mut self.population, &mut self.generations),
+            population,
+            generations,
+        );
     }
 }
 
 #[cfg(test)]
 mod tests {
-    use super::super::testfns::{OPTIMUM, ackley, rosenbrock, sphere};
+    use super::super::testfns::{OPTIMUM, ackley, max_distance, rosenbrock, solve, sphere};
     use super::super::{OptimizerConfig, minimize};
     use super::*;
 
@@ -477,17 +466,7 @@ mod tests {
         seed: u64,
         f: fn(&[f64]) -> f64,
     ) -> (Vec<f64>, f64, usize) {
-        let mut opt = OptimizerConfig::CmaEs(config)
-            .build(dim, seed, None)
-            .unwrap();
-        let (x, fx) = minimize(opt.as_mut(), |c| c.iter().map(|x| f(x)).collect())
-            .unwrap()
-            .unwrap();
-        (x, fx, opt.evaluations())
-    }
-
-    fn max_dist(x: &[f64]) -> f64 {
-        x.iter().map(|v| (v - OPTIMUM).abs()).fold(0.0, f64::max)
+        solve(OptimizerConfig::CmaEs(config), dim, seed, f)
     }
 
     #[test]
@@ -512,7 +491,7 @@ mod tests {
         for seed in [1, 2] {
             let (x, f, evals) = run(cfg.clone(), 5, seed, sphere);
             assert!(f < 1e-10, "seed {seed}: f = {f}");
-            assert!(max_dist(&x) < 1e-5, "{x:?}");
+            assert!(max_distance(&x) < 1e-5, "{x:?}");
             assert!(evals <= 2000);
         }
     }
@@ -526,7 +505,7 @@ mod tests {
         };
         let (x, f, _) = run(cfg, 4, 3, rosenbrock);
         assert!(f < 1e-8, "f = {f}");
-        assert!(max_dist(&x) < 1e-3, "{x:?}");
+        assert!(max_distance(&x) < 1e-3, "{x:?}");
     }
 
     #[test]
@@ -538,7 +517,7 @@ mod tests {
         };
         let (x, f, _) = run(cfg, 4, 1, ackley);
         assert!(f < 1e-6, "f = {f}");
-        assert!(max_dist(&x) < 1e-6, "{x:?}");
+        assert!(max_distance(&x) < 1e-6, "{x:?}");
     }
 
     #[test]
@@ -576,7 +555,7 @@ mod tests {
         let centre: Vec<f64> = (0..3)
             .map(|i| c.iter().map(|x| x[i]).sum::<f64>() / c.len() as f64)
             .collect();
-        assert!(max_dist(&centre) < 0.03, "{centre:?}");
+        assert!(max_distance(&centre) < 0.03, "{centre:?}");
         minimize(opt.as_mut(), |c| c.iter().map(|x| sphere(x)).collect()).unwrap();
         assert!(
             matches!(

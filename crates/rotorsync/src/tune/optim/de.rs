@@ -10,7 +10,8 @@
 
 use super::exact::exact_via_json;
 use super::{
-    Algorithm, Core, Kind, OptimError, Stream, fitness_key, points_ok, require, require_state,
+    Algorithm, Core, Kind, OptimError, fitness_key, points_ok, require, require_state,
+    set_budget_fields,
 };
 use serde::{Deserialize, Serialize};
 
@@ -87,33 +88,10 @@ pub struct De {
     /// Counters, the candidates to evaluate (the initial population, then one
     /// trial per member), best so far.
     #[serde(flatten)]
-    core: Core,
+    pub(super) core: Core,
 }
 
 impl De {
-    /// A DE for `dim` variables; `initial` becomes member 0 of generation 0.
-    pub(crate) fn new(
-        config: DeConfig,
-        dim: usize,
-        seed: u64,
-        initial: Option<&[f64]>,
-    ) -> Result<Self, OptimError> {
-        config.validate(dim)?;
-        let mut rng = Stream::new(seed, 0);
-        let mut pending: Vec<Vec<f64>> = (0..config.population_size(dim))
-            .map(|_| (0..dim).map(|_| rng.uniform()).collect())
-            .collect();
-        if let Some(x) = initial {
-            pending[0] = x.to_vec();
-        }
-        Ok(Self {
-            config,
-            members: Vec::new(),
-            fitness: Vec::new(),
-            core: Core::new(dim, seed, pending),
-        })
-    }
-
     /// Builds one trial vector per member from the stream of this generation.
     fn trials(&self) -> Vec<Vec<f64>> {
         let np = self.members.len();
@@ -159,12 +137,23 @@ impl De {
 }
 
 impl Algorithm for De {
-    fn core(&self) -> &Core {
-        &self.core
-    }
+    type Config = DeConfig;
 
-    fn core_mut(&mut self) -> &mut Core {
-        &mut self.core
+    /// A DE for `dim` variables; `initial` becomes member 0 of generation 0.
+    fn new(
+        config: DeConfig,
+        dim: usize,
+        seed: u64,
+        initial: Option<&[f64]>,
+    ) -> Result<Self, OptimError> {
+        config.validate(dim)?;
+        let core = Core::random_population(dim, seed, config.population_size(dim), initial);
+        Ok(Self {
+            config,
+            members: Vec::new(),
+            fitness: Vec::new(),
+            core,
+        })
     }
 
     fn advance(&mut self, told: Vec<Vec<f64>>, fitness: &[f64]) {
@@ -208,10 +197,6 @@ exact_via_json!(DeConfig);
 impl Kind for DeConfig {
     type Optimizer = De;
 
-    fn build(&self, dim: usize, seed: u64, initial: Option<&[f64]>) -> Result<De, OptimError> {
-        De::new(self.clone(), dim, seed, initial)
-    }
-
     fn population_size(&self, dim: usize) -> usize {
         DeConfig::population_size(self, dim)
     }
@@ -221,30 +206,23 @@ impl Kind for DeConfig {
     }
 
     fn set_budget(&mut self, population: Option<usize>, generations: Option<usize>) {
-        if population.is_some() {
-            self.population = population;
-        }
-        if let Some(g) = generations {
-            self.generations = g;
-        }
+        set_budget_fields(
+            (&mut self.population, &mut self.generations),
+            population,
+            generations,
+        );
     }
 }
 
 #[cfg(test)]
 mod tests {
-    use super::super::testfns::{OPTIMUM, rosenbrock, sphere};
-    use super::super::{Optimizer, OptimizerConfig, minimize};
+    use super::super::testfns::{max_distance, rosenbrock, solve, sphere};
+    use super::super::{Optimizer, OptimizerConfig};
     use super::*;
 
     fn run(config: DeConfig, dim: usize, seed: u64, f: fn(&[f64]) -> f64) -> (Vec<f64>, f64) {
-        let mut opt = OptimizerConfig::De(config).build(dim, seed, None).unwrap();
-        minimize(opt.as_mut(), |c| c.iter().map(|x| f(x)).collect())
-            .unwrap()
-            .unwrap()
-    }
-
-    fn max_dist(x: &[f64]) -> f64 {
-        x.iter().map(|v| (v - OPTIMUM).abs()).fold(0.0, f64::max)
+        let (x, fx, _) = solve(OptimizerConfig::De(config), dim, seed, f);
+        (x, fx)
     }
 
     #[test]
@@ -256,7 +234,7 @@ mod tests {
         };
         let (x, f) = run(cfg, 5, 1, sphere);
         assert!(f < 1e-6, "f = {f}");
-        assert!(max_dist(&x) < 1e-3, "{x:?}");
+        assert!(max_distance(&x) < 1e-3, "{x:?}");
     }
 
     #[test]
@@ -268,7 +246,7 @@ mod tests {
         };
         let (x, f) = run(cfg, 4, 2, rosenbrock);
         assert!(f < 1e-4, "f = {f}");
-        assert!(max_dist(&x) < 0.01, "{x:?}");
+        assert!(max_distance(&x) < 0.01, "{x:?}");
     }
 
     #[test]

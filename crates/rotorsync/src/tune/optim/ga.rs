@@ -240,34 +240,10 @@ pub struct Ga {
     fitness: Vec<f64>,
     /// Counters, the candidates to evaluate next (the children), best so far.
     #[serde(flatten)]
-    core: Core,
+    pub(super) core: Core,
 }
 
 impl Ga {
-    /// A GA for `dim` variables; `initial` (already checked and clipped)
-    /// becomes member 0 of generation 0, the others are uniform random.
-    pub(crate) fn new(
-        config: GaConfig,
-        dim: usize,
-        seed: u64,
-        initial: Option<&[f64]>,
-    ) -> Result<Self, OptimError> {
-        config.validate(dim)?;
-        let mut rng = Stream::new(seed, 0);
-        let mut pending: Vec<Vec<f64>> = (0..config.population)
-            .map(|_| (0..dim).map(|_| rng.uniform()).collect())
-            .collect();
-        if let Some(x) = initial {
-            pending[0] = x.to_vec();
-        }
-        Ok(Self {
-            config,
-            members: Vec::new(),
-            fitness: Vec::new(),
-            core: Core::new(dim, seed, pending),
-        })
-    }
-
     /// Breeds the children of the next generation from the evaluated
     /// `members`, leaving the elites in `members`.
     fn breed(&mut self) {
@@ -447,12 +423,24 @@ fn polynomial_mutation(x: f64, eta: f64, rng: &mut Stream) -> f64 {
 }
 
 impl Algorithm for Ga {
-    fn core(&self) -> &Core {
-        &self.core
-    }
+    type Config = GaConfig;
 
-    fn core_mut(&mut self) -> &mut Core {
-        &mut self.core
+    /// A GA for `dim` variables; `initial` (already checked and clipped)
+    /// becomes member 0 of generation 0, the others are uniform random.
+    fn new(
+        config: GaConfig,
+        dim: usize,
+        seed: u64,
+        initial: Option<&[f64]>,
+    ) -> Result<Self, OptimError> {
+        config.validate(dim)?;
+        let core = Core::random_population(dim, seed, config.population, initial);
+        Ok(Self {
+            config,
+            members: Vec::new(),
+            fitness: Vec::new(),
+            core,
+        })
     }
 
     fn advance(&mut self, told: Vec<Vec<f64>>, fitness: &[f64]) {
@@ -489,10 +477,6 @@ exact_via_json!(GaConfig);
 
 impl Kind for GaConfig {
     type Optimizer = Ga;
-
-    fn build(&self, dim: usize, seed: u64, initial: Option<&[f64]>) -> Result<Ga, OptimError> {
-        Ga::new(self.clone(), dim, seed, initial)
-    }
 
     fn population_size(&self, _dim: usize) -> usize {
         self.population
@@ -537,19 +521,13 @@ impl Kind for GaConfig {
 
 #[cfg(test)]
 mod tests {
-    use super::super::testfns::{OPTIMUM, rastrigin, rosenbrock, sphere};
+    use super::super::testfns::{max_distance, rastrigin, rosenbrock, solve, sphere};
     use super::super::{OptimizerConfig, StopReason, minimize};
     use super::*;
 
     fn run(config: GaConfig, dim: usize, seed: u64, f: fn(&[f64]) -> f64) -> (Vec<f64>, f64) {
-        let mut opt = OptimizerConfig::Ga(config).build(dim, seed, None).unwrap();
-        minimize(opt.as_mut(), |c| c.iter().map(|x| f(x)).collect())
-            .unwrap()
-            .unwrap()
-    }
-
-    fn max_dist(x: &[f64]) -> f64 {
-        x.iter().map(|v| (v - OPTIMUM).abs()).fold(0.0, f64::max)
+        let (x, fx, _) = solve(OptimizerConfig::Ga(config), dim, seed, f);
+        (x, fx)
     }
 
     #[test]
@@ -562,7 +540,7 @@ mod tests {
             };
             let (x, f) = run(cfg, 5, seed, sphere);
             assert!(f < 2e-3, "seed {seed}: f = {f}");
-            assert!(max_dist(&x) < 0.01, "seed {seed}: {x:?}");
+            assert!(max_distance(&x) < 0.01, "seed {seed}: {x:?}");
         }
     }
 
@@ -577,7 +555,7 @@ mod tests {
         // A GA creeps along Rosenbrock's valley: only a modest tolerance.
         let (x, f) = run(cfg, 4, 3, rosenbrock);
         assert!(f < 0.5, "f = {f}");
-        assert!(max_dist(&x) < 0.15, "{x:?}");
+        assert!(max_distance(&x) < 0.15, "{x:?}");
     }
 
     #[test]
@@ -590,7 +568,7 @@ mod tests {
         };
         let (x, f) = run(cfg, 3, 4, rastrigin);
         assert!(f < 0.05, "f = {f}");
-        assert!(max_dist(&x) < 0.01, "{x:?}");
+        assert!(max_distance(&x) < 0.01, "{x:?}");
     }
 
     #[test]
@@ -603,7 +581,7 @@ mod tests {
         assert_eq!(cfg.elites(), 10);
         let (x, f) = run(cfg, 5, 9, sphere);
         assert!(f < 0.05, "f = {f}");
-        assert!(max_dist(&x) < 0.03, "{x:?}");
+        assert!(max_distance(&x) < 0.03, "{x:?}");
         assert_eq!(GaConfig::matlab_like().max_generations(8), 800);
     }
 

@@ -51,6 +51,27 @@ pub fn ackley(x: &[f64]) -> f64 {
     value.max(0.0)
 }
 
+/// Largest distance of a coordinate of `x` from [`OPTIMUM`].
+pub fn max_distance(x: &[f64]) -> f64 {
+    x.iter().map(|v| (v - OPTIMUM).abs()).fold(0.0, f64::max)
+}
+
+/// Minimises `f` with `config` to the end: the best point, its value and
+/// the number of evaluations.
+#[cfg(test)]
+pub(crate) fn solve(
+    config: super::OptimizerConfig,
+    dim: usize,
+    seed: u64,
+    f: fn(&[f64]) -> f64,
+) -> (Vec<f64>, f64, usize) {
+    let mut opt = config.build(dim, seed, None).unwrap();
+    let (x, fx) = super::minimize(opt.as_mut(), |c| c.iter().map(|x| f(x)).collect())
+        .unwrap()
+        .unwrap();
+    (x, fx, opt.evaluations())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
