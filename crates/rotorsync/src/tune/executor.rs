@@ -55,7 +55,7 @@ pub struct GenerationRow {
     pub worst: f64,
     /// Evaluations so far.
     pub evaluations: usize,
-    /// Wall time so far [s] (summed over resumed sessions).
+    /// Wall time so far (s) (summed over resumed sessions).
     pub wall_time_s: f64,
 }
 
@@ -81,7 +81,7 @@ pub struct Checkpoint {
     pub generation: usize,
     /// Evaluations so far.
     pub evaluations: usize,
-    /// Wall time so far [s].
+    /// Wall time so far (s).
     #[serde(default)]
     pub wall_time_s: f64,
     /// One row per completed generation.
@@ -316,7 +316,7 @@ impl RunState {
         &self.history
     }
 
-    /// Wall time so far [s], summed over resumed sessions.
+    /// Wall time so far (s), summed over resumed sessions.
     pub fn wall_time_s(&self) -> f64 {
         self.wall_time_s
     }
@@ -369,7 +369,7 @@ pub struct Report<'a> {
     pub plan: Plan,
     /// Evaluations per second of this session.
     pub evaluations_per_s: f64,
-    /// Estimated time to the planned evaluations [s].
+    /// Estimated time to the planned evaluations (s).
     pub eta_s: f64,
 }
 
@@ -420,7 +420,7 @@ pub struct Outcome {
     pub stop: Stop,
     /// Evaluations of this session.
     pub evaluations: usize,
-    /// Wall time of this session [s].
+    /// Wall time of this session (s).
     pub wall_time_s: f64,
     /// Threads of the pool (the global pool's when none was asked for).
     pub threads: usize,
