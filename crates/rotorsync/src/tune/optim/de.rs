@@ -8,9 +8,10 @@
 //! if it is not worse. Defaults: F = 0.7, CR = 0.9, population 10·n, 30
 //! generations (the project's fast default), stall test as in the GA.
 
+use super::exact::exact_via_json;
 use super::{
-    BestTracker, OptimError, Optimizer, STATE_FORMAT, SavedStateRef, StopReason, Stream,
-    fitness_key, points_ok, require, require_state,
+    Algorithm, Core, Kind, OptimError, fitness_key, points_ok, require, require_state,
+    set_budget_fields,
 };
 use serde::{Deserialize, Serialize};
 
@@ -77,85 +78,25 @@ impl DeConfig {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct De {
-    format: u32,
     #[serde(with = "super::exact")]
     config: DeConfig,
-    dim: usize,
-    #[serde(with = "super::exact")]
-    seed: u64,
-    generation: usize,
-    evaluations: usize,
     /// Evaluated population (empty before generation 0 is told).
     #[serde(with = "super::exact")]
     members: Vec<Vec<f64>>,
     #[serde(with = "super::exact")]
     fitness: Vec<f64>,
-    /// Candidates to evaluate: the initial population, then one trial per member.
-    #[serde(with = "super::exact")]
-    pending: Vec<Vec<f64>>,
-    awaiting: bool,
-    tracker: BestTracker,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    stop: Option<StopReason>,
+    /// Counters, the candidates to evaluate (the initial population, then one
+    /// trial per member), best so far.
+    #[serde(flatten)]
+    pub(super) core: Core,
 }
 
 impl De {
-    /// A DE for `dim` variables; `initial` becomes member 0 of generation 0.
-    pub(crate) fn new(
-        config: DeConfig,
-        dim: usize,
-        seed: u64,
-        initial: Option<&[f64]>,
-    ) -> Result<Self, OptimError> {
-        config.validate(dim)?;
-        let mut rng = Stream::new(seed, 0);
-        let mut pending: Vec<Vec<f64>> = (0..config.population_size(dim))
-            .map(|_| (0..dim).map(|_| rng.uniform()).collect())
-            .collect();
-        if let Some(x) = initial {
-            pending[0] = x.to_vec();
-        }
-        Ok(Self {
-            format: STATE_FORMAT,
-            config,
-            dim,
-            seed,
-            generation: 0,
-            evaluations: 0,
-            members: Vec::new(),
-            fitness: Vec::new(),
-            pending,
-            awaiting: false,
-            tracker: BestTracker::default(),
-            stop: None,
-        })
-    }
-
-    pub(crate) fn validate_restored(&mut self) -> Result<(), OptimError> {
-        require_state(self.format == STATE_FORMAT, "unsupported checkpoint format")?;
-        self.config
-            .validate(self.dim)
-            .map_err(|e| OptimError::InvalidState(e.to_string()))?;
-        let np = self.config.population_size(self.dim);
-        let evaluated = if self.generation == 0 { 0 } else { np };
-        require_state(
-            self.members.len() == evaluated
-                && self.fitness.len() == evaluated
-                && self.pending.len() == np,
-            "de population sizes inconsistent with the configuration",
-        )?;
-        require_state(
-            points_ok(&self.members, self.dim) && points_ok(&self.pending, self.dim),
-            "de members malformed",
-        )?;
-        self.tracker.validate(self.dim, self.generation)
-    }
-
     /// Builds one trial vector per member from the stream of this generation.
     fn trials(&self) -> Vec<Vec<f64>> {
         let np = self.members.len();
-        let n = self.dim;
-        let mut rng = Stream::new(self.seed, self.generation as u64);
+        let n = self.core.dim;
+        let mut rng = self.core.stream();
         (0..np)
             .map(|i| {
                 let mut pick = |taken: &[usize]| loop {
@@ -195,97 +136,93 @@ impl De {
     }
 }
 
-impl Optimizer for De {
-    fn name(&self) -> &'static str {
-        "de"
+impl Algorithm for De {
+    type Config = DeConfig;
+
+    /// A DE for `dim` variables; `initial` becomes member 0 of generation 0.
+    fn new(
+        config: DeConfig,
+        dim: usize,
+        seed: u64,
+        initial: Option<&[f64]>,
+    ) -> Result<Self, OptimError> {
+        config.validate(dim)?;
+        let core = Core::random_population(dim, seed, config.population_size(dim), initial);
+        Ok(Self {
+            config,
+            members: Vec::new(),
+            fitness: Vec::new(),
+            core,
+        })
     }
 
-    fn dim(&self) -> usize {
-        self.dim
-    }
-
-    fn ask(&mut self) -> Vec<Vec<f64>> {
-        self.awaiting = true;
-        self.pending.clone()
-    }
-
-    fn tell(&mut self, fitness: &[f64]) -> Result<(), OptimError> {
-        if !self.awaiting {
-            return Err(OptimError::NotAsked);
-        }
-        if fitness.len() != self.pending.len() {
-            return Err(OptimError::WrongLength {
-                expected: self.pending.len(),
-                got: fitness.len(),
-            });
-        }
-        self.awaiting = false;
-        self.tracker.observe(&self.pending, fitness);
-        self.tracker.end_generation();
-        self.evaluations += fitness.len();
-        let pending = std::mem::take(&mut self.pending);
-        if self.generation == 0 {
-            self.members = pending;
+    fn advance(&mut self, told: Vec<Vec<f64>>, fitness: &[f64]) {
+        if self.core.generation == 1 {
+            self.members = told;
             self.fitness = fitness.to_vec();
         } else {
-            for (i, (trial, &f)) in pending.into_iter().zip(fitness).enumerate() {
+            for (i, (trial, &f)) in told.into_iter().zip(fitness).enumerate() {
                 if fitness_key(f) <= fitness_key(self.fitness[i]) {
                     self.members[i] = trial;
                     self.fitness[i] = f;
                 }
             }
         }
-        self.generation += 1;
-        self.stop = if self.generation >= self.config.generations {
-            Some(StopReason::MaxGenerations)
-        } else if self
-            .tracker
-            .stalled(self.config.stall_generations, self.config.tolerance)
-        {
-            Some(StopReason::Stall)
-        } else {
-            None
-        };
-        self.pending = self.trials();
-        Ok(())
+        self.core.stop = self.core.limit_or_stall(
+            self.config.generations,
+            self.config.stall_generations,
+            self.config.tolerance,
+        );
+        self.core.pending = self.trials();
     }
 
-    fn best(&self) -> Option<(Vec<f64>, f64)> {
-        self.tracker.best()
+    fn validate_restored(&mut self) -> Result<(), OptimError> {
+        let dim = self.core.dim;
+        self.config
+            .validate(dim)
+            .map_err(|e| OptimError::InvalidState(e.to_string()))?;
+        let np = self.config.population_size(dim);
+        let evaluated = if self.core.generation == 0 { 0 } else { np };
+        require_state(
+            self.members.len() == evaluated && self.fitness.len() == evaluated,
+            "de population sizes inconsistent with the configuration",
+        )?;
+        require_state(points_ok(&self.members, dim), "de members malformed")?;
+        self.core.validate(np, "de")
+    }
+}
+
+exact_via_json!(DeConfig);
+
+impl Kind for DeConfig {
+    type Optimizer = De;
+
+    fn population_size(&self, dim: usize) -> usize {
+        DeConfig::population_size(self, dim)
     }
 
-    fn generation(&self) -> usize {
-        self.generation
+    fn max_generations(&self, _dim: usize) -> usize {
+        self.generations
     }
 
-    fn evaluations(&self) -> usize {
-        self.evaluations
-    }
-
-    fn stop_reason(&self) -> Option<StopReason> {
-        self.stop
-    }
-
-    fn state(&self) -> serde_json::Value {
-        SavedStateRef::De(self).to_value()
+    fn set_budget(&mut self, population: Option<usize>, generations: Option<usize>) {
+        set_budget_fields(
+            (&mut self.population, &mut self.generations),
+            population,
+            generations,
+        );
     }
 }
 
 #[cfg(test)]
 mod tests {
-    use super::super::testfns::{OPTIMUM, rosenbrock, sphere};
-    use super::super::{OptimizerConfig, minimize};
+    use super::super::testfns::{max_distance, rosenbrock, solve, sphere};
+    use super::super::{Optimizer, OptimizerConfig};
     use super::*;
 
     fn run(config: DeConfig, dim: usize, seed: u64, f: fn(&[f64]) -> f64) -> (Vec<f64>, f64) {
-        let mut opt = OptimizerConfig::De(config).build(dim, seed, None).unwrap();
-        minimize(opt.as_mut(), |c| c.iter().map(|x| f(x)).collect())
-            .unwrap()
-            .unwrap()
-    }
-
-    fn max_dist(x: &[f64]) -> f64 {
-        x.iter().map(|v| (v - OPTIMUM).abs()).fold(0.0, f64::max)
+        let (x, fx, _) = solve(OptimizerConfig::De(config), dim, seed, f);
+        (x, fx)
     }
 
     #[test]
@@ -297,7 +234,7 @@ mod tests {
         };
         let (x, f) = run(cfg, 5, 1, sphere);
         assert!(f < 1e-6, "f = {f}");
-        assert!(max_dist(&x) < 1e-3, "{x:?}");
+        assert!(max_distance(&x) < 1e-3, "{x:?}");
     }
 
     #[test]
@@ -309,7 +246,7 @@ mod tests {
         };
         let (x, f) = run(cfg, 4, 2, rosenbrock);
         assert!(f < 1e-4, "f = {f}");
-        assert!(max_dist(&x) < 0.01, "{x:?}");
+        assert!(max_distance(&x) < 0.01, "{x:?}");
     }
 
     #[test]
