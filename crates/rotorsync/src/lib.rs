@@ -20,6 +20,7 @@ pub mod integrate;
 pub mod math;
 pub mod metrics;
 pub mod model;
+pub mod paper;
 pub mod scenario;
 pub mod signal;
 pub mod sim;

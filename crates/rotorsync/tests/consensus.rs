@@ -8,6 +8,7 @@ use rotorsync::Channel;
 use rotorsync::graph::{Complex64, ModeModel};
 use rotorsync::metrics::opi::{OpiWeights, opi};
 use rotorsync::model::Vehicle;
+use rotorsync::paper;
 mod common;
 
 use common::col;
@@ -501,15 +502,11 @@ fn leaderless_ring_without_gravity_feedforward_falls_together() {
 #[test]
 fn opi_of_table_8() {
     // Rows: pairs (L−F1, L−F2, F1−F2); columns x, y, z (h), ψ.
-    let table8 = [
-        [1.076761, 1.203705, 0.838854, 0.005238],
-        [1.009015, 1.177282, 0.838702, 0.005962],
-        [1.879853, 2.106002, 0.001418, 0.001104],
-    ];
+    let table8 = paper::tuning_case_iae_by_pair();
     let v = opi(&table8, &OpiWeights::paper()).unwrap();
     let sum: f64 = table8.iter().flatten().sum();
     assert!((sum - 10.143896).abs() < 1e-9, "sum {sum}");
-    assert!((v - 0.845325).abs() < 5e-7, "OPI {v}");
+    assert!((v - paper::TUNING_CASE_OPI).abs() < 5e-7, "OPI {v}");
 }
 
 // ---------------------------------------------------------- feed-forward

@@ -267,7 +267,7 @@ schedule = [[0.0, 9.45684, 0.0, 1.0, 0.0]]
 fn divergence_past_the_tilt_bound_is_detected() {
     let (out, tr, finals) = run(&flip(0.01));
     let f = out.failure.as_ref().expect("the flip must be detected");
-    let iyy = 8.5532e-3;
+    let iyy = rotorsync::paper::VEHICLE.iyy;
     let bound = 89f64.to_radians();
     let t_star = (2.0 * bound * iyy / 1.0).sqrt();
     assert_eq!(f.agent, "Flipper");

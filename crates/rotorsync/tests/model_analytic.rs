@@ -13,16 +13,17 @@
 mod common;
 
 use common::col;
+use rotorsync::paper::VEHICLE as TABLE2;
 use rotorsync::{Outcome, Trace};
 
 /// Table 2 of the paper.
-const M: f64 = 0.964;
-const G: f64 = 9.81;
-const IXX: f64 = 8.5532e-3;
-const IZZ: f64 = 1.476e-2;
-const B: f64 = 7.66e-5;
-const D: f64 = 5.63e-6;
-const L: f64 = 0.22;
+const M: f64 = TABLE2.m;
+const G: f64 = TABLE2.g;
+const IXX: f64 = TABLE2.ixx;
+const IZZ: f64 = TABLE2.izz;
+const B: f64 = TABLE2.b;
+const D: f64 = TABLE2.d;
+const L: f64 = TABLE2.l;
 
 fn run(src: &str) -> (Outcome, Trace) {
     let (out, trace, _) = common::run_traced(&common::scenario(src, "model_analytic"));

@@ -9,6 +9,7 @@
 mod common;
 
 use rotorsync::Channel;
+use rotorsync::paper;
 use rotorsync::{Outcome, Scenario, Simulation, Trace};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -156,11 +157,17 @@ fn consensus_4_1_times() {
     };
     for ch in ["x", "y"] {
         let t = time(ch);
-        assert!(t < 4.0, "{ch} consensus at {t} s, claim < 4 s");
+        assert!(
+            t < paper::CONSENSUS_TIME_XY,
+            "{ch} consensus at {t} s, claim < 4 s"
+        );
     }
     for ch in ["altitude", "psi"] {
         let t = time(ch);
-        assert!(t < 0.5, "{ch} consensus at {t} s, claim < 0.5 s");
+        assert!(
+            t < paper::CONSENSUS_TIME_ALTITUDE_PSI,
+            "{ch} consensus at {t} s, claim < 0.5 s"
+        );
     }
 }
 
@@ -171,11 +178,11 @@ fn tuning_case_opi_and_iae_near_table_8() {
     let opi = m.opi.expect("OPI");
     assert!(opi.is_finite() && opi > 0.0, "OPI {opi}");
     // Table 8, pairs L−F1, L−F2, F1−F2.
-    let table_x = [1.076761, 1.009015, 1.879853];
-    let table_y = [1.203705, 1.177282, 2.106002];
+    let table_x = paper::TUNING_CASE_IAE[Channel::X];
+    let table_y = paper::TUNING_CASE_IAE[Channel::Y];
     let iae = m.iae_table();
     assert_eq!(iae.len(), 3);
-    eprintln!("tuning: OPI {opi:.6} (Table 8: 0.845325)");
+    eprintln!("tuning: OPI {opi:.6} (Table 8: {})", paper::TUNING_CASE_OPI);
     for j in 0..3 {
         eprintln!(
             "tuning pair {:?}: x IAE {:.6} (Table 8 {}), y IAE {:.6} (Table 8 {}), h {:.6}, ψ {:.6}",
@@ -196,7 +203,7 @@ fn tuning_case_opi_and_iae_near_table_8() {
 fn ramp_4_3_followers_lag_by_k_v_over_big_k() {
     let run = paper_run("ramp");
     let g = rotorsync::control::ConsensusGains::paper();
-    let slope = 0.01;
+    let slope = paper::RAMP_SLOPE;
     let expected = [g.k_x * slope / g.K_x, g.k_y * slope / g.K_y];
     assert!((expected[0] - 0.0411).abs() < 1e-4, "{}", expected[0]);
     let t = run.scenario.sim.t_final;
@@ -239,7 +246,11 @@ fn switching_4_5_formation_reached_in_every_interval() {
     let tr = run.trace.as_ref().expect("switching is traced");
     let t = tr.column("t").unwrap();
     let l = agent(run, "L");
-    for t_check in [24.9, 49.9, 74.9, 99.9] {
+    // Just before each switch of Table 13 and at the end of the last interval.
+    let ends = paper::SWITCHING_INSTANTS
+        .into_iter()
+        .chain([paper::SWITCHING_T_FINAL]);
+    for t_check in ends.map(|t| t - 0.1) {
         let k = t
             .iter()
             .position(|&tk| (tk - t_check).abs() < 1e-6)

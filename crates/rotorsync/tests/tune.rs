@@ -22,9 +22,7 @@ fn load(src: &str) -> Result<TuningProblem, TuneError> {
 }
 
 /// Table 7 in the parameter order of tune.toml.
-const TABLE7: [f64; 8] = [
-    4.0259, 0.9798, 3.9732, 1.0631, 14169.9808, 427.2904, 13.8067, 0.5709,
-];
+const TABLE7: [f64; 8] = rotorsync::paper::CONSENSUS_GAINS_IN_ORDER;
 
 /// A short three-agent team (2 s) for quick objective evaluations.
 const SMALL: &str = r#"

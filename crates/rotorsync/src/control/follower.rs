@@ -42,19 +42,9 @@ impl Default for ConsensusGains {
 }
 
 impl ConsensusGains {
-    /// Table 7.
+    /// Table 7 ([`crate::paper::CONSENSUS_GAINS`]).
     pub fn paper() -> Self {
-        ConsensusGains {
-            k_x: 4.0259,
-            K_x: 0.9798,
-            k_y: 3.9732,
-            K_y: 1.0631,
-            K_z1: 14169.9808,
-            K_z2: 427.2904,
-            K_psi1: 13.8067,
-            K_psi2: 0.5709,
-            gravity_feedforward: false,
-        }
+        crate::paper::CONSENSUS_GAINS
     }
 
     /// The eight gains in Table 7's order.

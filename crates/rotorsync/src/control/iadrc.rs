@@ -12,6 +12,7 @@ use super::gain::NonlinearGain;
 use super::itd::{Itd, ItdParams};
 use super::leso::{B0Meaning, Leso, LesoGains};
 use super::nlpid::NlpdParams;
+use crate::paper::{self, LesoColumn};
 
 /// Invalid parameters of a control block (returned by the constructors and
 /// `validate` methods; the per-step functions never fail).
@@ -101,13 +102,13 @@ pub struct IadrcParams {
 }
 
 impl IadrcParams {
-    /// A channel from Table 3's `(ω0, b0)` and Table 5's column
-    /// `(k11, k12, k21, k22, μ1, μ2, α1, α2)`, with the default options.
-    const fn from_tables(omega0: f64, b0: f64, nlpd: [f64; 8]) -> Self {
+    /// A channel from its column of Table 3 (`(ω0, b0)`) and of Table 5
+    /// (`(k11, k12, k21, k22, μ1, μ2, α1, α2)`), with the default options.
+    const fn from_tables(leso: LesoColumn, nlpd: [f64; 8]) -> Self {
         let [k11, k12, k21, k22, mu1, mu2, a1, a2] = nlpd;
         Self {
-            omega0,
-            b0,
+            omega0: leso.omega0,
+            b0: leso.b0,
             leso_gains: LesoGains::Bandwidth,
             b0_meaning: B0Meaning::Inertia,
             itd: ItdParams::paper(),
@@ -118,48 +119,25 @@ impl IadrcParams {
         }
     }
 
-    /// Leader altitude channel (`h = −z`, input thrust `f_t`), Tables 3–5.
+    /// Leader altitude channel (`h = −z`, input thrust `f_t`), Tables 3–5
+    /// ([`crate::paper::LESO`], [`crate::paper::NLPD`]).
     pub const fn paper_altitude() -> Self {
-        Self::from_tables(
-            300.0,
-            0.5,
-            [
-                32.4800, 11.4360, 9.0756, 0.1518, 0.2814, 0.4234, 0.9684, 0.9580,
-            ],
-        )
+        Self::from_tables(paper::LESO.altitude, paper::NLPD.altitude)
     }
 
     /// Leader roll channel φ (input τx), Tables 3–5.
     pub const fn paper_roll() -> Self {
-        Self::from_tables(
-            861.36,
-            0.0041,
-            [
-                5.6390, 0.0764, 0.7495, 0.0471, 0.0763, 0.5997, 0.9591, 0.9547,
-            ],
-        )
+        Self::from_tables(paper::LESO.roll, paper::NLPD.roll)
     }
 
     /// Leader pitch channel θ (input τy), Tables 3–5.
     pub const fn paper_pitch() -> Self {
-        Self::from_tables(
-            671.76,
-            0.005,
-            [
-                0.51080, 0.0390, 0.0660, 0.0666, 0.5191, 0.7747, 0.9574, 1.0034,
-            ],
-        )
+        Self::from_tables(paper::LESO.pitch, paper::NLPD.pitch)
     }
 
     /// Leader yaw channel ψ (input τz), Tables 3–5.
     pub const fn paper_yaw() -> Self {
-        Self::from_tables(
-            749.05,
-            0.0047,
-            [
-                0.6993, 0.2109, 0.2415, 0.1024, 0.1272, 0.3760, 0.9741, 0.9417,
-            ],
-        )
+        Self::from_tables(paper::LESO.yaw, paper::NLPD.yaw)
     }
 
     /// Checks every parameter (the constructors of the blocks check the rest).

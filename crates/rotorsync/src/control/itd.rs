@@ -52,13 +52,15 @@ impl Default for ItdParams {
 }
 
 impl ItdParams {
-    /// Table 4: α = 0.9789, β = 2.7936, γ = 16.7728, R = 26.5005, unit-gain form.
+    /// Table 4 ([`crate::paper::ITD`]: α = 0.9789, β = 2.7936, γ = 16.7728,
+    /// R = 26.5005), unit-gain form.
     pub const fn paper() -> Self {
+        let [alpha, beta, gamma, r] = crate::paper::ITD;
         Self {
-            alpha: 0.9789,
-            beta: 2.7936,
-            gamma: 16.7728,
-            r: 26.5005,
+            alpha,
+            beta,
+            gamma,
+            r,
             form: ItdForm::UnitGain,
         }
     }

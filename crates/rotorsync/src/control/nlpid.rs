@@ -23,22 +23,14 @@ pub struct NlpidParams {
 }
 
 impl NlpidParams {
-    /// Table 6, x position loop of the leader.
+    /// Table 6, x position loop of the leader ([`crate::paper::NLPID_X`]).
     pub const fn paper_x() -> Self {
-        Self {
-            p: NonlinearGain::new(3.0735, 0.5674, 0.1214, 0.9106),
-            d: NonlinearGain::new(6.0204, 2.0076, 0.9859, 0.9999),
-            i: NonlinearGain::new(2.2409e-4, 5.5135e-7, 0.7656, 0.9140),
-        }
+        crate::paper::NLPID_X
     }
 
-    /// Table 6, y position loop of the leader.
+    /// Table 6, y position loop of the leader ([`crate::paper::NLPID_Y`]).
     pub const fn paper_y() -> Self {
-        Self {
-            p: NonlinearGain::new(2.3046, 0.1108, 0.1057, 0.9101),
-            d: NonlinearGain::new(4.5269, 2.0040, 0.9744, 0.9994),
-            i: NonlinearGain::new(2.3828e-4, 6.8046e-7, 0.6008, 0.9137),
-        }
+        crate::paper::NLPID_Y
     }
 
     /// Checks every term (see [`NonlinearGain::validate`]); `what` prefixes names.

@@ -213,14 +213,16 @@ mod tests {
     use super::*;
     use approx::assert_relative_eq;
 
-    const KX: f64 = 4.0259;
-    const BIG_KX: f64 = 0.9798;
-    const KZ1: f64 = 14169.9808;
-    const KZ2: f64 = 427.2904;
-    const M: f64 = 0.964;
-    const KPSI1: f64 = 13.8067;
-    const KPSI2: f64 = 0.5709;
-    const IZZ: f64 = 1.476e-2;
+    use crate::paper::{CONSENSUS_GAINS as TABLE7, VEHICLE as TABLE2};
+
+    const KX: f64 = TABLE7.k_x;
+    const BIG_KX: f64 = TABLE7.K_x;
+    const KZ1: f64 = TABLE7.K_z1;
+    const KZ2: f64 = TABLE7.K_z2;
+    const M: f64 = TABLE2.m;
+    const KPSI1: f64 = TABLE7.K_psi1;
+    const KPSI2: f64 = TABLE7.K_psi2;
+    const IZZ: f64 = TABLE2.izz;
 
     fn re(z: f64) -> Complex64 {
         Complex64::new(z, 0.0)

@@ -176,26 +176,24 @@ pub fn opi(iae: &[[f64; 4]], w: &OpiWeights) -> Result<f64, OpiError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::Channel;
+    use crate::paper;
     use approx::assert_relative_eq;
 
     /// Table 8, one row per pair (L−F1, L−F2, F1−F2), columns x, y, z(h), ψ.
-    const TABLE8: [[f64; 4]; 3] = [
-        [1.076761, 1.203705, 0.838854, 0.005238],
-        [1.009015, 1.177282, 0.838702, 0.005962],
-        [1.879853, 2.106002, 0.001418, 0.001104],
-    ];
+    const TABLE8: [[f64; 4]; 3] = paper::tuning_case_iae_by_pair();
 
     #[test]
     fn table8_gives_the_printed_opi() {
         let total: f64 = TABLE8.iter().flatten().sum();
         assert_relative_eq!(total, 10.143896, epsilon = 1e-9);
         let v = opi(&TABLE8, &OpiWeights::default()).unwrap();
-        assert!((v - 0.845325).abs() < 1e-6, "{v}");
+        assert!((v - paper::TUNING_CASE_OPI).abs() < 1e-6, "{v}");
         assert_relative_eq!(v, total / 12.0, epsilon = 1e-12);
         let per = channel_indices(&TABLE8, &OpiWeights::paper()).unwrap();
         assert_relative_eq!(
             per[0],
-            (1.076761 + 1.009015 + 1.879853) / 3.0,
+            paper::TUNING_CASE_IAE[Channel::X].iter().sum::<f64>() / 3.0,
             epsilon = 1e-12
         );
         // Explicit pair weights equal to the default give the same value.
@@ -212,7 +210,7 @@ mod tests {
             channel: [1.0, 0.0, 0.0, 0.0],
             pair: Some(vec![1.0, 0.0, 0.0]),
         };
-        assert_eq!(opi(&TABLE8, &only_x_leader).unwrap(), 1.076761);
+        assert_eq!(opi(&TABLE8, &only_x_leader).unwrap(), TABLE8[0][0]);
         // A zero weight on an infinite IAE does not give NaN.
         let mut rows = TABLE8;
         rows[2][3] = f64::INFINITY;

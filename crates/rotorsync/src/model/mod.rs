@@ -65,22 +65,9 @@ impl Default for Vehicle {
 }
 
 impl Vehicle {
-    /// Table 2 of the paper.
+    /// Table 2 of the paper ([`crate::paper::VEHICLE`]).
     pub fn paper() -> Self {
-        Vehicle {
-            m: 0.964,
-            g: 9.81,
-            ixx: 8.5532e-3,
-            iyy: 8.5532e-3,
-            izz: 1.476e-2,
-            b: 7.66e-5,
-            d: 5.63e-6,
-            l: 0.22,
-            jp: 0.0,
-            omega_min: None,
-            omega_max: None,
-            motor_tau: None,
-        }
+        crate::paper::VEHICLE
     }
 
     /// Whether commands pass through the rotor model (limits or motor lag on).
