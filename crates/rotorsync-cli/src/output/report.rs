@@ -5,25 +5,110 @@
 //! All text is plain text: it is escaped for the target format, so `<`, `&`,
 //! `|`, `*` or `_` in a label never turn into markup.
 //!
-//! Pass/fail cells: put [`verdict`]`(holds)` (`"✔ holds"` / `"✘ fails"`) in a
-//! table cell. The marks are plain Unicode dingbats (present in DejaVu and
-//! most text fonts, unlike emoji), so they read in Markdown and terminals too;
-//! the HTML renderer additionally gives any cell starting with [`HOLDS_MARK`]
-//! or [`FAILS_MARK`] the CSS class `holds` (green) or `fails` (red).
+//! Verdict cells: put [`Verdict::cell`] (`"✔ holds"`, `"≠ differs"` and its
+//! reason on the next line, `"✘ fails"`) or [`verdict`]`(holds)` in a table
+//! cell. The marks are plain Unicode symbols (present in DejaVu and most text
+//! fonts, unlike emoji), so they read in Markdown and terminals too; the HTML
+//! renderer additionally gives any cell starting with [`HOLDS_MARK`],
+//! [`DIFFERS_MARK`] or [`FAILS_MARK`] the CSS class `holds` (green),
+//! `differs` (amber) or `fails` (red).
 
 use std::fmt::Write as _;
 
-/// Prefix of a table cell that reports a claim holding (see [`verdict`]).
+/// Prefix of a table cell that reports a claim holding (see [`Verdict`]).
 pub const HOLDS_MARK: &str = "✔";
-/// Prefix of a table cell that reports a claim failing (see [`verdict`]).
+/// Prefix of a table cell that reports a measurement differing from the
+/// paper's printed figure (see [`Verdict::Differs`]).
+pub const DIFFERS_MARK: &str = "≠";
+/// Prefix of a table cell that reports a claim failing (see [`Verdict`]).
 pub const FAILS_MARK: &str = "✘";
 
-/// The text of a pass/fail table cell: `"✔ holds"` or `"✘ fails"`.
+/// The outcome of checking one claim against what rotorsync measured.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Verdict {
+    /// The claim holds: the measurement is within the paper's bound, or
+    /// matches its printed number.
+    Holds,
+    /// The measured number differs from the paper's printed number (the
+    /// qualitative claim may still be met), or the printed figure cannot be
+    /// matched for a documented reason; the text says why.
+    Differs(String),
+    /// The claim does not hold.
+    Fails,
+}
+
+impl Verdict {
+    /// `Holds` or `Fails`.
+    pub fn of(holds: bool) -> Self {
+        if holds {
+            Verdict::Holds
+        } else {
+            Verdict::Fails
+        }
+    }
+
+    /// The text of the table cell: `"✔ holds"`, `"≠ differs"` followed by the
+    /// reason on a second line, or `"✘ fails"`.
+    pub fn cell(&self) -> String {
+        match self {
+            Verdict::Holds => format!("{HOLDS_MARK} holds"),
+            Verdict::Differs(why) if why.trim().is_empty() => format!("{DIFFERS_MARK} differs"),
+            Verdict::Differs(why) => format!("{DIFFERS_MARK} differs\n{why}"),
+            Verdict::Fails => format!("{FAILS_MARK} fails"),
+        }
+    }
+}
+
+/// The text of a holds/fails table cell: `"✔ holds"` or `"✘ fails"`.
 pub fn verdict(holds: bool) -> String {
-    if holds {
-        format!("{HOLDS_MARK} holds")
-    } else {
-        format!("{FAILS_MARK} fails")
+    Verdict::of(holds).cell()
+}
+
+/// Counts of the three verdicts, e.g. for a report's summary line.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Tally {
+    /// Claims that hold.
+    pub holds: usize,
+    /// Claims whose measurement differs from the paper's printed figure.
+    pub differs: usize,
+    /// Claims that fail.
+    pub fails: usize,
+}
+
+impl Tally {
+    /// Counts one verdict.
+    pub fn add(&mut self, v: &Verdict) {
+        match v {
+            Verdict::Holds => self.holds += 1,
+            Verdict::Differs(_) => self.differs += 1,
+            Verdict::Fails => self.fails += 1,
+        }
+    }
+
+    /// Adds another tally.
+    pub fn merge(&mut self, other: Tally) {
+        self.holds += other.holds;
+        self.differs += other.differs;
+        self.fails += other.fails;
+    }
+
+    /// Number of claims counted.
+    pub fn total(&self) -> usize {
+        self.holds + self.differs + self.fails
+    }
+}
+
+impl std::fmt::Display for Tally {
+    /// `"31 claims: 25 hold, 6 differ from the paper's printed figures, 0 fail"`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} claims: {} hold, {} differ from the paper's printed figures, {} fail",
+            self.total(),
+            self.holds,
+            self.differs,
+            self.fails
+        )
     }
 }
 
@@ -192,6 +277,8 @@ th { background: #f0f2f5; font-weight: 600; }
 tbody tr:nth-child(even) { background: #fafbfc; }
 th.num, td.num { text-align: right; font-variant-numeric: tabular-nums; }
 td.holds { background: #e6f4ea; color: #1e6b32; font-weight: 600; }
+td.differs { background: #fff4e0; color: #7a4a00; }
+td.differs::first-line { font-weight: 600; }
 td.fails { background: #fdecea; color: #a31515; font-weight: 600; }
 figure { margin: 1.5em 0; text-align: center; }
 img { max-width: 100%; height: auto; border: 1px solid #eee; }
@@ -370,6 +457,8 @@ fn html_table(out: &mut String, header: &[String], rows: &[Vec<String>]) {
             let t = cell.trim_start();
             let class = if t.starts_with(HOLDS_MARK) {
                 " class=\"holds\""
+            } else if t.starts_with(DIFFERS_MARK) {
+                " class=\"differs\""
             } else if t.starts_with(FAILS_MARK) {
                 " class=\"fails\""
             } else if numeric[j] {
@@ -476,6 +565,46 @@ mod tests {
         assert!(h.contains("<td class=\"holds\">✔ holds</td>"));
         assert!(h.contains("<td class=\"fails\">✘ fails</td>"));
         assert!(h.contains("<td class=\"num\">1.5</td>"));
+    }
+
+    #[test]
+    fn three_verdicts_render_and_count() {
+        let verdicts = [
+            Verdict::Holds,
+            Verdict::Differs("printed 0.85 | <measured> 0.49".into()),
+            Verdict::Fails,
+            Verdict::of(true),
+        ];
+        let mut r = Report::new("t");
+        r.table(
+            vec!["claim".into(), "verdict".into()],
+            verdicts
+                .iter()
+                .map(|v| vec!["c".into(), v.cell()])
+                .collect(),
+        );
+        let h = r.to_html();
+        assert!(h.contains("<td class=\"holds\">✔ holds</td>"), "{h}");
+        assert!(h.contains(
+            "<td class=\"differs\">≠ differs<br>printed 0.85 | &lt;measured&gt; 0.49</td>"
+        ));
+        assert!(h.contains("<td class=\"fails\">✘ fails</td>"));
+        assert!(h.contains("td.differs::first-line"));
+        let md = r.to_markdown();
+        assert!(
+            md.contains("| c | ≠ differs<br>printed 0.85 \\| &lt;measured&gt; 0.49 |"),
+            "{md}"
+        );
+        let mut tally = Tally::default();
+        for v in &verdicts {
+            tally.add(v);
+        }
+        assert_eq!((tally.holds, tally.differs, tally.fails), (2, 1, 1));
+        assert_eq!(
+            tally.to_string(),
+            "4 claims: 2 hold, 1 differ from the paper's printed figures, 1 fail"
+        );
+        assert_eq!(Verdict::Differs(" ".into()).cell(), "≠ differs");
     }
 
     #[test]
