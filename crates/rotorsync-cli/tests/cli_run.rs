@@ -220,3 +220,31 @@ fn help_works_for_every_subcommand() {
         assert!(o.status.success(), "help {sub}");
     }
 }
+
+#[test]
+fn reproduce_tuning_reports_the_printed_opi_as_differing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = rotorsync()
+        .args(["reproduce", "--only", "tuning", "--no-tune", "--out"])
+        .arg(tmp.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8(o.stderr).unwrap();
+    assert!(
+        err.contains("6 claims: 1 hold, 5 differ from the paper's printed figures, 0 fail"),
+        "{err}"
+    );
+    let md = std::fs::read_to_string(tmp.path().join("report.md")).unwrap();
+    let opi_row = md
+        .lines()
+        .find(|l| l.starts_with("| the Table 7 gains give OPI = 0.845325 (Table 8) |"))
+        .expect("OPI row");
+    assert!(opi_row.contains("OPI = 0.494230"), "{opi_row}");
+    assert!(opi_row.contains("≠ differs<br>"), "{opi_row}");
+    assert!(opi_row.contains("cannot be matched"), "{opi_row}");
+    assert!(!opi_row.contains("holds"), "{opi_row}");
+    assert!(md.contains("Summary: 6 claims: 1 hold, 5 differ"));
+    let html = std::fs::read_to_string(tmp.path().join("report.html")).unwrap();
+    assert!(html.contains("<td class=\"differs\">≠ differs<br>Table 8&#39;s altitude IAE"));
+}

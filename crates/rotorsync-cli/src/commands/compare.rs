@@ -6,9 +6,10 @@
 use super::tune::{GenerationRow, TuneOptions, TuningRun, run_tuning, write_outputs};
 use crate::error::{CliError, CliResult};
 use crate::output::plot::{self, Series};
-use crate::output::report::{Report, verdict};
+use crate::output::report::{Report, Tally, Verdict, verdict};
 use rotorsync::Channel;
 use rotorsync::metrics::Metrics;
+use rotorsync::scenario::Role;
 use rotorsync::tune::Evaluation;
 use std::path::Path;
 
@@ -44,12 +45,13 @@ fn opi_of(e: &Evaluation) -> String {
     }
 }
 
-fn infeasible(e: &Evaluation) -> String {
+/// The largest share of infeasible control instants among `followers`.
+fn infeasible(e: &Evaluation, followers: &[&str]) -> String {
     e.metrics.as_ref().map_or("—".into(), |m| {
         let worst = m
             .demands
             .iter()
-            .filter(|(id, _)| id.starts_with('F'))
+            .filter(|(id, _)| followers.contains(&id.as_str()))
             .map(|(_, d)| d.infeasible_fraction)
             .fold(0.0, f64::max);
         format!("{:.2} %", 100.0 * worst)
@@ -84,8 +86,9 @@ fn curve(h: &[GenerationRow]) -> (Vec<f64>, Vec<f64>) {
         .unzip()
 }
 
-/// Runs the tunings and appends the section.
-pub fn tuning_section(report: &mut Report, out: &Path) -> CliResult {
+/// Runs the tunings and appends the section; returns the verdicts of its
+/// claims, counted.
+pub fn tuning_section(report: &mut Report, out: &Path) -> CliResult<Tally> {
     let inputs = out.join("tuning-inputs");
     std::fs::create_dir_all(&inputs)?;
     for (name, text) in INPUTS {
@@ -184,20 +187,31 @@ pub fn tuning_section(report: &mut Report, out: &Path) -> CliResult {
             .and_then(|m| m.opi)
             .is_some_and(|o| o < paper_opi)
     };
+    let mut tally = Tally::default();
+    let claims = [
+        (
+            "the GA's gains beat the paper's Table 7 gains in rotorsync",
+            ga,
+        ),
+        (
+            "CMA-ES's gains beat the paper's Table 7 gains in rotorsync",
+            cma,
+        ),
+    ];
     report.table(
         vec!["claim".into(), "measured".into(), "verdict".into()],
-        vec![
-            vec![
-                "the GA's gains beat the paper's Table 7 gains in rotorsync".into(),
-                format!("{} vs {paper_opi:.6}", opi_of(&ga.best)),
-                verdict(beats(ga)),
-            ],
-            vec![
-                "CMA-ES's gains beat the paper's Table 7 gains in rotorsync".into(),
-                format!("{} vs {paper_opi:.6}", opi_of(&cma.best)),
-                verdict(beats(cma)),
-            ],
-        ],
+        claims
+            .iter()
+            .map(|(claim, run)| {
+                let holds = beats(run);
+                tally.add(&Verdict::of(holds));
+                vec![
+                    claim.to_string(),
+                    format!("{} vs {paper_opi:.6}", opi_of(&run.best)),
+                    verdict(holds),
+                ]
+            })
+            .collect(),
     );
     // Gains side by side.
     let names: Vec<String> = ga
@@ -300,6 +314,14 @@ pub fn tuning_section(report: &mut Report, out: &Path) -> CliResult {
          control instants whose command the rotors cannot give. The followers keep the paper's altitude law \
          (no gravity feed-forward), so a feasible K_z1 leaves a steady altitude offset m·g/K_z1.",
     );
+    let followers: Vec<&str> = lim
+        .problem
+        .base_scenario()
+        .agents
+        .iter()
+        .filter(|a| a.role == Role::Follower)
+        .map(|a| a.id.as_str())
+        .collect();
     report.table(
         vec![
             "gains, with rotor limits".into(),
@@ -311,13 +333,13 @@ pub fn tuning_section(report: &mut Report, out: &Path) -> CliResult {
             vec![
                 "paper, Table 7".into(),
                 opi_of(&lim.base),
-                infeasible(&lim.base),
+                infeasible(&lim.base, &followers),
                 consensus_times(&lim.base),
             ],
             vec![
                 "rotorsync GA (limited)".into(),
                 opi_of(&lim.best),
-                infeasible(&lim.best),
+                infeasible(&lim.best, &followers),
                 consensus_times(&lim.best),
             ],
         ],
@@ -333,5 +355,5 @@ pub fn tuning_section(report: &mut Report, out: &Path) -> CliResult {
     row.extend(fmt(&lim.best.values));
     report.table(header, vec![row]);
     report.paragraph("Outputs: tune-limited/.");
-    Ok(())
+    Ok(tally)
 }

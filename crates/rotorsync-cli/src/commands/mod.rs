@@ -1,6 +1,7 @@
 //! The commands. Each turns arguments into library calls and files.
 
 mod check;
+mod claims;
 mod compare;
 mod reproduce;
 mod run;

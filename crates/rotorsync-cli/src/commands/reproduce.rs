@@ -3,16 +3,14 @@
 //! folder), writes traces, summaries and plots, and a report (Markdown and
 //! HTML) that sets each claim of the paper beside what rotorsync measured.
 
+use super::claims::{Agents, COMPLETES, ClaimDecl, Done, Expect, Quantity, index_at};
 use crate::error::{CliError, CliResult};
+use crate::output;
 use crate::output::plot::{self, Panel, Series, Trajectory};
-use crate::output::report::{Report, verdict};
-use crate::output::{self, RunResult};
+use crate::output::report::{Block, Report, Tally};
 use rotorsync::Channel;
 use rotorsync::Scenario;
-use rotorsync::control::ConsensusGains;
-use rotorsync::graph::{ModeModel, ramp_lag};
-use rotorsync::scenario::Role;
-use rotorsync::sim::trace::{Trace, settled_after};
+use rotorsync::paper;
 use std::path::Path;
 use std::time::Instant;
 
@@ -25,7 +23,246 @@ struct Experiment {
     source: &'static str,
     /// Times [s] at which the 3-D view draws the formation.
     instants: &'static [f64],
+    /// The claims checked on the run, in report order.
+    claims: &'static [ClaimDecl],
+    /// Whether the report adds the Table 8 comparison.
+    table8: bool,
 }
+
+/// Formation tolerance of the claims [m] (rotorsync's reading of "formed").
+const FORMATION_TOL: f64 = 0.05;
+
+/// How long before a switch of Table 13 the formation is checked [s].
+const BEFORE_SWITCH: f64 = 0.1;
+
+/// Relative tolerance within which a measured value matches a printed one.
+const PRINTED_REL: f64 = 0.05;
+
+/// Why the tuning case's printed OPI cannot be matched.
+const OPI_WHY: &str = "Table 8's altitude IAE (0.839) contradicts the linear analysis of the same gains, which gives \
+    a few hundredths (PAPER-NOTES; docs/paper-deviations.md, 25), so the printed OPI, the mean of Table 8's twelve IAE \
+    values, cannot be matched; x and y also come out below the printed values (rows below)";
+
+/// Why the tuning case's x and y IAE differ from Table 8.
+const XY_IAE_WHY: &str = "the tuning case's altitude step and t_f are not printed (1 m and 10 s assumed, \
+    docs/paper-deviations.md, 17), nor the thrust of the outer loop's tilt mapping (m·g, 9), which alone moves the x IAE \
+    by about a third (PAPER-NOTES); PAPER-NOTES expects agreement within a factor of about two only";
+
+/// Why the tuning case's altitude IAE differs from Table 8.
+const ALTITUDE_IAE_WHY: &str = "Table 8's altitude values contradict the linear analysis of the same gains, which gives \
+    a few hundredths (PAPER-NOTES; docs/paper-deviations.md, 25): not expected to match";
+
+/// Why the tuning case's ψ IAE differs from Table 8.
+const PSI_IAE_WHY: &str = "every agent starts at ψ = 0 with a zero reference, so the ψ errors come only from the \
+    coupling with the other channels' transients: two to three orders of magnitude below x and y in the paper and in \
+    rotorsync, but set by details the paper does not give (PAPER-NOTES expected a factor of about two)";
+
+/// The claim that Table 8's row of channel `c` is reproduced.
+const fn table8_row(text: &'static str, c: Channel, why: &'static str) -> ClaimDecl {
+    ClaimDecl {
+        text,
+        quantity: Quantity::Iae(c),
+        agents: Agents::Team,
+        expect: Expect::Printed {
+            values: &paper::TUNING_CASE_IAE.0[c.index()],
+            rel: PRINTED_REL,
+            why,
+        },
+    }
+}
+
+/// The claim that a channel reaches consensus within a bound of Section 4.1.
+const fn consensus_within(text: &'static str, c: Channel, bound: f64) -> ClaimDecl {
+    ClaimDecl {
+        text,
+        quantity: Quantity::ConsensusTime(c),
+        agents: Agents::Team,
+        expect: Expect::Below(bound),
+    }
+}
+
+/// The claim that a shape of Table 13 is reached just before time `t`.
+const fn shape_reached(text: &'static str, t: f64) -> ClaimDecl {
+    ClaimDecl {
+        text,
+        quantity: Quantity::FormationErrorAt(t - BEFORE_SWITCH),
+        agents: Agents::Followers,
+        expect: Expect::AtMost(FORMATION_TOL),
+    }
+}
+
+/// The claims of the fixed formation tracking a ramp (4.3, and 4.6).
+const RAMP_FORMED: ClaimDecl = ClaimDecl {
+    text: "the followers form the shape and track the leader",
+    quantity: Quantity::FormationSettledBehindRamp {
+        slope: paper::RAMP_SLOPE,
+        margin: 0.01,
+    },
+    agents: Agents::Followers,
+    expect: Expect::Reached,
+};
+const RAMP_LAG: ClaimDecl = ClaimDecl {
+    text: "(linear analysis) steady lag behind a ramp of slope v is k·v/K",
+    quantity: Quantity::RampLagError {
+        channel: Channel::X,
+        slope: paper::RAMP_SLOPE,
+    },
+    agents: Agents::Followers,
+    expect: Expect::AtMost(0.1),
+};
+
+const TUNING_CLAIMS: &[ClaimDecl] = &[
+    COMPLETES,
+    ClaimDecl {
+        text: "the Table 7 gains give OPI = {paper} (Table 8)",
+        quantity: Quantity::Opi,
+        agents: Agents::Team,
+        expect: Expect::Printed {
+            values: &[paper::TUNING_CASE_OPI],
+            rel: PRINTED_REL,
+            why: OPI_WHY,
+        },
+    },
+    table8_row(
+        "Table 8: x IAE (L−F1 / L−F2 / F1−F2) = {paper}",
+        Channel::X,
+        XY_IAE_WHY,
+    ),
+    table8_row(
+        "Table 8: y IAE (L−F1 / L−F2 / F1−F2) = {paper}",
+        Channel::Y,
+        XY_IAE_WHY,
+    ),
+    table8_row(
+        "Table 8: z (altitude) IAE (L−F1 / L−F2 / F1−F2) = {paper}",
+        Channel::Altitude,
+        ALTITUDE_IAE_WHY,
+    ),
+    table8_row(
+        "Table 8: ψ IAE (L−F1 / L−F2 / F1−F2) = {paper}",
+        Channel::Psi,
+        PSI_IAE_WHY,
+    ),
+];
+
+const CONSENSUS_CLAIMS: &[ClaimDecl] = &[
+    COMPLETES,
+    consensus_within(
+        "x consensus in less than {paper} s",
+        Channel::X,
+        paper::CONSENSUS_TIME_XY,
+    ),
+    consensus_within(
+        "y consensus in less than {paper} s",
+        Channel::Y,
+        paper::CONSENSUS_TIME_XY,
+    ),
+    consensus_within(
+        "altitude consensus in less than {paper} s",
+        Channel::Altitude,
+        paper::CONSENSUS_TIME_ALTITUDE_PSI,
+    ),
+    consensus_within(
+        "ψ consensus in less than {paper} s",
+        Channel::Psi,
+        paper::CONSENSUS_TIME_ALTITUDE_PSI,
+    ),
+    ClaimDecl {
+        text: "(linear analysis, PAPER-NOTES) the symmetric start of Table 9 excites only λ = 3: x reaches consensus \
+               before the slow λ = 1 mode could",
+        quantity: Quantity::SlowestModeRatio(Channel::X),
+        agents: Agents::Followers,
+        expect: Expect::Below(1.0),
+    },
+];
+
+const TRIANGLE_CLAIMS: &[ClaimDecl] = &[
+    COMPLETES,
+    ClaimDecl {
+        text: "the triangle is formed after a few seconds and kept",
+        quantity: Quantity::FormationSettled { tol: FORMATION_TOL },
+        agents: Agents::Followers,
+        expect: Expect::AtMost(15.0),
+    },
+    ClaimDecl {
+        text: "the shape is kept fixed while the leader climbs",
+        quantity: Quantity::FinalFormationError,
+        agents: Agents::Followers,
+        expect: Expect::AtMost(0.01),
+    },
+    ClaimDecl {
+        text: "the followers' altitude matches the leader's path",
+        quantity: Quantity::LargestDeviation(Channel::Altitude),
+        agents: Agents::Followers,
+        expect: Expect::Below(0.01),
+    },
+];
+
+const RAMP_CLAIMS: &[ClaimDecl] = &[COMPLETES, RAMP_FORMED, RAMP_LAG];
+
+const HELIX_CLAIMS: &[ClaimDecl] = &[
+    COMPLETES,
+    ClaimDecl {
+        text: "the triangle is kept while rotating with the leader",
+        quantity: Quantity::FormationPeakAfter(40.0),
+        agents: Agents::Followers,
+        expect: Expect::AtMost(0.1),
+    },
+    ClaimDecl {
+        text: "the formation's orientation follows the leader's polar angle θ_L",
+        quantity: Quantity::SlotBearing {
+            offset: paper::HELIX_OFFSETS[0],
+            after: 40.0,
+        },
+        agents: Agents::Follower(0),
+        expect: Expect::Below(5.0),
+    },
+];
+
+const SWITCHING_CLAIMS: &[ClaimDecl] = &[
+    COMPLETES,
+    shape_reached(
+        "interval 1 of Table 13: a line along y is reached",
+        paper::SWITCHING_INSTANTS[0],
+    ),
+    shape_reached(
+        "interval 2: a triangle headed by the leader is reached",
+        paper::SWITCHING_INSTANTS[1],
+    ),
+    shape_reached(
+        "interval 3: a line along x is reached",
+        paper::SWITCHING_INSTANTS[2],
+    ),
+    shape_reached(
+        "interval 4: a triangle headed by follower 2 is reached",
+        paper::SWITCHING_T_FINAL,
+    ),
+];
+
+const DISTURBANCE_CLAIMS: &[ClaimDecl] = &[
+    COMPLETES,
+    RAMP_FORMED,
+    RAMP_LAG,
+    ClaimDecl {
+        text: "the formation survives the disturbances with small peaks",
+        quantity: Quantity::FormationPeakAboveRampLag {
+            after: paper::DISTURBANCE_FWZ_AT,
+            slope: paper::RAMP_SLOPE,
+        },
+        agents: Agents::Followers,
+        expect: Expect::AtMost(0.05),
+    },
+    ClaimDecl {
+        text: "the leader rejects the 100 N f_wz step (IADRC)",
+        quantity: Quantity::Recovery {
+            channel: Channel::Altitude,
+            at: paper::DISTURBANCE_FWZ_AT,
+            tol: 0.01,
+        },
+        agents: Agents::Leader,
+        expect: Expect::Below(5.0),
+    },
+];
 
 const EXPERIMENTS: &[Experiment] = &[
     Experiment {
@@ -34,6 +271,8 @@ const EXPERIMENTS: &[Experiment] = &[
         title: "Tuning case (Section 4, Tables 7-8)",
         source: include_str!("../../../../scenarios/paper/tuning.toml"),
         instants: &[0.0, 2.0, 10.0],
+        claims: TUNING_CLAIMS,
+        table8: true,
     },
     Experiment {
         name: "consensus",
@@ -41,6 +280,8 @@ const EXPERIMENTS: &[Experiment] = &[
         title: "4.1 Achieving consensus (Table 9, Figures 8-11)",
         source: include_str!("../../../../scenarios/paper/consensus.toml"),
         instants: &[0.0, 1.0, 4.0, 10.0],
+        claims: CONSENSUS_CLAIMS,
+        table8: false,
     },
     Experiment {
         name: "triangle",
@@ -48,6 +289,8 @@ const EXPERIMENTS: &[Experiment] = &[
         title: "4.2 Fixed triangle formation (Figures 12-13)",
         source: include_str!("../../../../scenarios/paper/triangle.toml"),
         instants: &[0.0, 5.0, 15.0, 30.0],
+        claims: TRIANGLE_CLAIMS,
+        table8: false,
     },
     Experiment {
         name: "ramp",
@@ -55,6 +298,8 @@ const EXPERIMENTS: &[Experiment] = &[
         title: "4.3 Fixed formation tracking a ramp (Figures 14-15)",
         source: include_str!("../../../../scenarios/paper/ramp.toml"),
         instants: &[0.0, 100.0, 250.0, 500.0],
+        claims: RAMP_CLAIMS,
+        table8: false,
     },
     Experiment {
         name: "helix",
@@ -62,6 +307,8 @@ const EXPERIMENTS: &[Experiment] = &[
         title: "4.4 Leader-oriented formation on a helix (Tables 10-11, Figures 16-17)",
         source: include_str!("../../../../scenarios/paper/helix.toml"),
         instants: &[50.0, 100.0, 150.0, 200.0],
+        claims: HELIX_CLAIMS,
+        table8: false,
     },
     Experiment {
         name: "switching",
@@ -69,6 +316,8 @@ const EXPERIMENTS: &[Experiment] = &[
         title: "4.5 Switching formations (Tables 12-13, Figures 18-19)",
         source: include_str!("../../../../scenarios/paper/switching.toml"),
         instants: &[24.9, 49.9, 74.9, 99.9],
+        claims: SWITCHING_CLAIMS,
+        table8: false,
     },
     Experiment {
         name: "disturbances",
@@ -76,70 +325,10 @@ const EXPERIMENTS: &[Experiment] = &[
         title: "4.6 Formation tracking with exogenous disturbances (Figures 20-21)",
         source: include_str!("../../../../scenarios/paper/disturbances.toml"),
         instants: &[0.0, 100.0, 200.0, 300.0, 500.0],
+        claims: DISTURBANCE_CLAIMS,
+        table8: false,
     },
 ];
-
-/// Table 8 of the paper: rows x, y, z (altitude), ψ; columns L−F1, L−F2, F1−F2.
-const TABLE8: [[f64; 3]; 4] = [
-    [1.076761, 1.009015, 1.879853],
-    [1.203705, 1.177282, 2.106002],
-    [0.838854, 0.838702, 0.001418],
-    [0.005238, 0.005962, 0.001104],
-];
-const TABLE8_OPI: f64 = 0.845325;
-
-/// Formation tolerance of the claims [m].
-const FORMATION_TOL: f64 = 0.05;
-
-/// One row of a claims table.
-struct Claim {
-    claim: String,
-    measured: String,
-    holds: bool,
-}
-
-fn claim(claim: impl Into<String>, measured: impl Into<String>, holds: bool) -> Claim {
-    Claim {
-        claim: claim.into(),
-        measured: measured.into(),
-        holds,
-    }
-}
-
-fn fmt_time(t: Option<f64>) -> String {
-    t.map_or("never".to_string(), |t| format!("{t:.3} s"))
-}
-
-/// A finished experiment.
-struct Done {
-    sc: Scenario,
-    res: RunResult,
-    trace: Trace,
-}
-
-fn follower_ids(sc: &Scenario) -> Vec<&str> {
-    sc.agents
-        .iter()
-        .filter(|a| a.role == Role::Follower)
-        .map(|a| a.id.as_str())
-        .collect()
-}
-
-fn index_at(times: &[f64], t: f64) -> usize {
-    match times.iter().position(|x| *x >= t - 1e-9) {
-        Some(k) => k,
-        None => times.len().saturating_sub(1),
-    }
-}
-
-fn max_after(times: &[f64], v: &[f64], t0: f64) -> f64 {
-    times
-        .iter()
-        .zip(v)
-        .filter(|(t, _)| **t >= t0)
-        .map(|(_, v)| *v)
-        .fold(0.0, f64::max)
-}
 
 fn plots(dir: &Path, e: &Experiment, d: &Done) -> CliResult<Vec<(String, String)>> {
     let tr = &d.trace;
@@ -280,219 +469,6 @@ fn plots(dir: &Path, e: &Experiment, d: &Done) -> CliResult<Vec<(String, String)
     Ok(out)
 }
 
-fn gains_of(sc: &Scenario) -> ConsensusGains {
-    sc.agents
-        .iter()
-        .find_map(|a| match &a.controller {
-            rotorsync::scenario::ControllerSpec::Follower(f) => Some(f.gains),
-            _ => None,
-        })
-        .unwrap_or_default()
-}
-
-fn claims(e: &Experiment, d: &Done) -> Vec<Claim> {
-    let m = &d.res.outcome.metrics;
-    let tr = &d.trace;
-    let t = tr.times();
-    let followers = follower_ids(&d.sc);
-    let ferr = tr.formation_error(&followers);
-    let formed = settled_after(&t, &ferr, FORMATION_TOL);
-    let ct = |c: &str| {
-        Channel::from_name(c)
-            .and_then(|c| m.consensus_of(c))
-            .and_then(|c| c.time)
-    };
-    let ok = d.res.outcome.failure.is_none();
-    let mut v = vec![claim(
-        "runs on the full nonlinear model (Remark 1)",
-        match &d.res.outcome.failure {
-            None => format!("reached t_f = {} s", d.sc.sim.t_final),
-            Some(f) => f.to_string(),
-        },
-        ok,
-    )];
-    let gains = gains_of(&d.sc);
-    match e.name {
-        "consensus" => {
-            for c in ["x", "y"] {
-                v.push(claim(
-                    format!("{c} consensus in less than 4 s"),
-                    format!("consensus time {} (5 % of initial spread)", fmt_time(ct(c))),
-                    ct(c).is_some_and(|t| t < 4.0),
-                ));
-            }
-            for c in ["altitude", "psi"] {
-                v.push(claim(
-                    format!("{c} consensus in less than 0.5 s"),
-                    format!("consensus time {}", fmt_time(ct(c))),
-                    ct(c).is_some_and(|t| t < 0.5),
-                ));
-            }
-            // The linear prediction of the modes excited by the symmetric start.
-            if let Some(l) = d.sc.leader {
-                let g = &d.sc.graphs[0].1;
-                if let Ok(lams) = g.reduced_laplacian_eigenvalues(l) {
-                    let pred = ModeModel::translational(gains.k_x, gains.K_x).predict(&lams);
-                    let s: Vec<String> = pred
-                        .iter()
-                        .map(|p| {
-                            format!(
-                                "λ = {:.0}: 2 % in ≈ {:.1} s",
-                                p.lambda.re, p.settling_time_2pct
-                            )
-                        })
-                        .collect();
-                    v.push(claim(
-                        "(linear analysis, PAPER-NOTES) the symmetric start excites only λ = 3",
-                        s.join("; "),
-                        true,
-                    ));
-                }
-            }
-        }
-        "tuning" => {
-            let opi = m.opi.unwrap_or(f64::NAN);
-            v.push(claim(
-                format!("the Table 7 gains give OPI = {TABLE8_OPI} (Table 8)"),
-                format!("OPI = {opi:.6} with the same gains (lower is better; see the Table 8 comparison below)"),
-                opi.is_finite() && opi <= TABLE8_OPI,
-            ));
-        }
-        "triangle" => {
-            v.push(claim(
-                "the triangle is formed after a few seconds and kept",
-                format!(
-                    "formation error ≤ {FORMATION_TOL} m from t = {} on",
-                    fmt_time(formed)
-                ),
-                formed.is_some_and(|t| t <= 15.0),
-            ));
-            let end = ferr.last().copied().unwrap_or(f64::NAN);
-            v.push(claim(
-                "the shape is kept fixed while the leader climbs",
-                format!("formation error at t_f: {end:.4} m"),
-                end <= 0.01,
-            ));
-            let alt: Vec<f64> = followers
-                .iter()
-                .filter_map(|f| tr.slot_deviation(f, Channel::Altitude, false))
-                .map(|d| d.last().copied().unwrap_or(f64::NAN).abs())
-                .collect();
-            let worst = alt.iter().copied().fold(0.0, f64::max);
-            v.push(claim("the followers' altitude matches the leader's path", format!("final altitude error {:.2} mm (thrust without gravity feed-forward sags by m·g/(K_z1·ℓᵢᵢ))", worst * 1e3), worst < 0.01));
-        }
-        "ramp" | "disturbances" => {
-            // A ramp of slope v leaves every follower k·v/K behind in x and y
-            // (linear analysis): that steady offset is part of the design.
-            let (lag_x, lag_y) = (
-                ramp_lag(gains.k_x, gains.K_x, 0.01),
-                ramp_lag(gains.k_y, gains.K_y, 0.01),
-            );
-            let steady = lag_x.hypot(lag_y);
-            let tol = steady + 0.01;
-            let formed = settled_after(&t, &ferr, tol);
-            v.push(claim(
-                "the followers form the shape and track the leader",
-                format!("formation error ≤ {tol:.4} m (the predicted ramp lag {steady:.4} m + 1 cm) from t = {} on", fmt_time(formed)),
-                formed.is_some(),
-            ));
-            let k_end = t.len().saturating_sub(1);
-            let lags: Vec<f64> = followers
-                .iter()
-                .filter_map(|f| tr.slot_deviation(f, Channel::X, false))
-                .map(|d| -d[k_end])
-                .collect();
-            let lag = lags.iter().copied().fold(0.0, f64::max);
-            v.push(claim(
-                "(linear analysis) steady lag behind a ramp of slope v is k·v/K",
-                format!("x lag at t_f: {lag:.4} m; prediction k_x·v/K_x = {lag_x:.4} m"),
-                (lag - lag_x).abs() <= 0.1 * lag_x,
-            ));
-            if e.name == "disturbances" {
-                let peak = max_after(&t, &ferr, 50.0);
-                let end = ferr.last().copied().unwrap_or(f64::NAN);
-                v.push(claim(
-                    "the formation survives the disturbances with small peaks",
-                    format!("largest formation error after t = 50 s: {peak:.4} m ({:.4} m above the ramp lag); at t_f: {end:.4} m", peak - steady),
-                    ok && end <= tol && peak - steady <= 0.05,
-                ));
-                let ldev: Vec<f64> = tr
-                    .column("L.altitude")
-                    .unwrap_or_default()
-                    .iter()
-                    .zip(tr.column("L.altitude_ref").unwrap_or_default())
-                    .map(|(a, b)| (a - b).abs())
-                    .collect();
-                let k50 = index_at(&t, 50.0);
-                let peak_l = max_after(&t[k50..], &ldev[k50..], 50.0);
-                let back = settled_after(&t[k50..], &ldev[k50..], 0.01);
-                v.push(claim(
-                    "the leader rejects the 100 N f_wz step (IADRC)",
-                    format!("leader altitude dips by at most {peak_l:.3} m and is back within 1 cm {} after the step", back.map_or("never".into(), |b| format!("{:.2} s", b - 50.0))),
-                    back.is_some_and(|b| b - 50.0 < 5.0),
-                ));
-            }
-        }
-        "helix" => {
-            let after = max_after(&t, &ferr, 40.0);
-            v.push(claim(
-                "the triangle is kept while rotating with the leader",
-                format!("largest formation error after t = 40 s: {after:.4} m"),
-                after <= 0.1,
-            ));
-            // Orientation: the follower-1 offset direction relative to the leader's polar angle.
-            let (lx, ly) = (
-                tr.column("L.x").unwrap_or_default(),
-                tr.column("L.y").unwrap_or_default(),
-            );
-            let (fx, fy) = (
-                tr.column("F1.x").unwrap_or_default(),
-                tr.column("F1.y").unwrap_or_default(),
-            );
-            let mut worst: f64 = 0.0;
-            for k in index_at(&t, 40.0)..t.len() {
-                let th = ly[k].atan2(lx[k]);
-                let want = (1.0_f64).atan2(-1.0) + th; // offset (−1, +1) rotated by θ_L
-                let got = (fy[k] - ly[k]).atan2(fx[k] - lx[k]);
-                let mut dth = (got - want).rem_euclid(std::f64::consts::TAU);
-                if dth > std::f64::consts::PI {
-                    dth -= std::f64::consts::TAU;
-                }
-                worst = worst.max(dth.abs());
-            }
-            v.push(claim(
-                "the formation's orientation follows the leader's polar angle θ_L",
-                format!(
-                    "largest heading error of follower 1's slot after t = 40 s: {:.2}°",
-                    worst.to_degrees()
-                ),
-                worst.to_degrees() < 5.0,
-            ));
-        }
-        "switching" => {
-            for (k, (t_end, shape)) in [
-                (24.9, "line along y"),
-                (49.9, "triangle headed by the leader"),
-                (74.9, "line along x"),
-                (99.9, "triangle headed by follower 2"),
-            ]
-            .iter()
-            .enumerate()
-            {
-                let i = index_at(&t, *t_end);
-                let err = ferr[i];
-                v.push(claim(
-                    format!("interval {}: {shape} is reached", k + 1),
-                    format!("formation error at t = {t_end} s: {err:.4} m"),
-                    err <= FORMATION_TOL,
-                ));
-            }
-        }
-        _ => {}
-    }
-    v
-}
-
 fn table8(report: &mut Report, d: &Done) {
     let m = &d.res.outcome.metrics;
     let iae = m.iae_table();
@@ -500,7 +476,7 @@ fn table8(report: &mut Report, d: &Done) {
     let mut rows = Vec::new();
     for (c, name) in names.iter().enumerate() {
         let mut row = vec![name.to_string()];
-        for (p, paper) in TABLE8[c].iter().enumerate() {
+        for (p, paper) in paper::TUNING_CASE_IAE.0[c].iter().enumerate() {
             let ours = iae.get(p).map_or(f64::NAN, |r| r[c]);
             row.push(format!("{paper:.6} / {ours:.6}"));
         }
@@ -508,7 +484,11 @@ fn table8(report: &mut Report, d: &Done) {
     }
     rows.push(vec![
         "OPI".into(),
-        format!("{TABLE8_OPI:.6} / {:.6}", m.opi.unwrap_or(f64::NAN)),
+        format!(
+            "{:.6} / {:.6}",
+            paper::TUNING_CASE_OPI,
+            m.opi.unwrap_or(f64::NAN)
+        ),
         String::new(),
         String::new(),
     ]);
@@ -558,6 +538,15 @@ pub fn reproduce(out: &Path, only: Option<&str>, list: bool, no_tune: bool) -> C
          rotorsync reproduce on the full nonlinear model of Eq. (1) for every agent, with the resolutions of \
          docs/paper-deviations.md. Each table sets the paper's claim beside the figure rotorsync measured.",
     );
+    report.paragraph(format!(
+        "Verdicts: \"holds\" — the measurement meets the paper's bound or matches its printed number (within {} %); \
+         \"differs\" — the measured number differs from the printed one (the qualitative claim may still be met) or \
+         cannot be matched for the documented reason given; \"fails\" — the claim does not hold. Claims marked \
+         \"linear analysis\" test rotorsync against the predictions of PAPER-NOTES rather than the paper's text.",
+        PRINTED_REL * 100.0
+    ));
+    // The summary line goes here once every claim is checked.
+    let summary_at = report.blocks.len();
     report.paragraph("Produced by:");
     report.code(format!(
         "cargo run --release -- reproduce --out {}{}",
@@ -568,7 +557,7 @@ pub fn reproduce(out: &Path, only: Option<&str>, list: bool, no_tune: bool) -> C
         }
     ));
     let mut speed_rows = Vec::new();
-    let mut all_hold = true;
+    let mut tally = Tally::default();
     let n = chosen.len();
     for (k, e) in chosen.iter().enumerate() {
         let sc = Scenario::from_toml_str(e.source, e.name).map_err(|err| {
@@ -613,19 +602,24 @@ pub fn reproduce(out: &Path, only: Option<&str>, list: bool, no_tune: bool) -> C
         if !d.sc.description.is_empty() {
             report.paragraph(d.sc.description.clone());
         }
-        let cl = claims(e, &d);
-        all_hold &= cl.iter().all(|c| c.holds);
+        let rows: Vec<Vec<String>> = e
+            .claims
+            .iter()
+            .map(|decl| {
+                let c = decl.check(&d);
+                tally.add(&c.verdict);
+                vec![c.claim, c.measured, c.verdict.cell()]
+            })
+            .collect();
         report.table(
             vec![
                 "paper's claim".into(),
                 "rotorsync measured".into(),
                 "verdict".into(),
             ],
-            cl.into_iter()
-                .map(|c| vec![c.claim, c.measured, verdict(c.holds)])
-                .collect(),
+            rows,
         );
-        if e.name == "tuning" {
+        if e.table8 {
             report.heading(3, "Table 8 layout: the paper's Table 7 gains");
             table8(&mut report, &d);
         }
@@ -634,8 +628,9 @@ pub fn reproduce(out: &Path, only: Option<&str>, list: bool, no_tune: bool) -> C
         }
     }
     if !no_tune && only.is_none_or(|n| n == "tuning") {
-        super::compare::tuning_section(&mut report, out)?;
+        tally.merge(super::compare::tuning_section(&mut report, out)?);
     }
+    report.blocks.insert(summary_at, summary_block(&tally));
     report.heading(2, "Speed");
     report.table(
         vec![
@@ -654,15 +649,20 @@ pub fn reproduce(out: &Path, only: Option<&str>, list: bool, no_tune: bool) -> C
     std::fs::write(out.join("report.md"), report.to_markdown())?;
     std::fs::write(out.join("report.html"), report.to_html())?;
     eprintln!(
-        "report: {} and {} ({:.1} s){}",
+        "report: {} and {} ({:.1} s); {tally}{}",
         out.join("report.md").display(),
         out.join("report.html").display(),
         t_all.elapsed().as_secs_f64(),
-        if all_hold {
+        if tally.fails == 0 {
             ""
         } else {
-            "; some claims do not hold, see the report"
+            "; some claims fail, see the report"
         }
     );
     Ok(())
+}
+
+/// The report's summary line: the verdicts counted.
+fn summary_block(tally: &Tally) -> Block {
+    Block::Paragraph(format!("Summary: {tally}."))
 }
