@@ -236,10 +236,11 @@ fn reproduce_tuning_reports_the_printed_opi_as_differing() {
         "{err}"
     );
     let md = std::fs::read_to_string(tmp.path().join("report.md")).unwrap();
-    let opi_row = md
-        .lines()
-        .find(|l| l.starts_with("| the Table 7 gains give OPI = 0.845325 (Table 8) |"))
-        .expect("OPI row");
+    let claim = format!(
+        "| the Table 7 gains give OPI = {} (Table 8) |",
+        rotorsync::paper::TUNING_CASE_OPI
+    );
+    let opi_row = md.lines().find(|l| l.starts_with(&claim)).expect("OPI row");
     assert!(opi_row.contains("OPI = 0.494230"), "{opi_row}");
     assert!(opi_row.contains("≠ differs<br>"), "{opi_row}");
     assert!(opi_row.contains("cannot be matched"), "{opi_row}");

@@ -435,10 +435,10 @@ fn slowest_mode_ratio(d: &Done, agents: Agents, c: Channel) -> Measured {
         .iter()
         .map(|p| {
             format!(
-                "λ = {:.0} alone ≈ {:.1} s (root {:.2})",
+                "λ = {:.0} alone ≈ {:.1} s (root {})",
                 p.lambda.re,
                 shrink / p.decay_rate,
-                p.roots[0].re
+                format!("{:.2}", p.roots[0].re).replace('-', "−")
             )
         })
         .collect();

@@ -503,7 +503,8 @@ fn table8(report: &mut Report, d: &Done) {
     );
     report.paragraph(
         "The paper calls ∫|e|dt the ITAE; it is the IAE. PAPER-NOTES: Table 8's altitude values (0.839) contradict the linear \
-         analysis of the same gains (a few hundredths), so they are not expected to match; x, y, ψ should be within a factor of about two.",
+         analysis of the same gains (a few hundredths), so they are not expected to match; PAPER-NOTES expected x, y and ψ within a \
+         factor of about two: the verdicts above give each row's ratio to the printed values.",
     );
 }
 
