@@ -144,13 +144,28 @@ pub struct ClaimDecl {
     pub expect: Expect,
 }
 
+/// A claim declaration (a `const fn`, for the experiments' tables).
+pub const fn claim(
+    text: &'static str,
+    quantity: Quantity,
+    agents: Agents,
+    expect: Expect,
+) -> ClaimDecl {
+    ClaimDecl {
+        text,
+        quantity,
+        agents,
+        expect,
+    }
+}
+
 /// Every experiment's first claim: the run completes on the nonlinear model.
-pub const COMPLETES: ClaimDecl = ClaimDecl {
-    text: "runs on the full nonlinear model (Remark 1)",
-    quantity: Quantity::Completes,
-    agents: Agents::Team,
-    expect: Expect::Reached,
-};
+pub const COMPLETES: ClaimDecl = claim(
+    "runs on the full nonlinear model (Remark 1)",
+    Quantity::Completes,
+    Agents::Team,
+    Expect::Reached,
+);
 
 /// A finished experiment.
 pub struct Done {

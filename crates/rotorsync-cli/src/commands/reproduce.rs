@@ -3,7 +3,14 @@
 //! folder), writes traces, summaries and plots, and a report (Markdown and
 //! HTML) that sets each claim of the paper beside what rotorsync measured.
 
-use super::claims::{Agents, COMPLETES, ClaimDecl, Done, Expect, Quantity, index_at};
+use super::claims::Agents::{Follower, Followers, Leader, Team};
+use super::claims::Expect::{AtMost, Below, Printed, Reached};
+use super::claims::Quantity::{
+    self, ConsensusTime, FinalFormationError, FormationPeakAboveRampLag, FormationPeakAfter,
+    FormationSettled, FormationSettledBehindRamp, LargestDeviation, Opi, RampLagError, Recovery,
+    SlotBearing, SlowestModeRatio,
+};
+use super::claims::{COMPLETES, ClaimDecl, Done, claim, index_at};
 use crate::error::{CliError, CliResult};
 use crate::output;
 use crate::output::plot::{self, Panel, Series, Trajectory};
@@ -59,209 +66,102 @@ const PSI_IAE_WHY: &str = "every agent starts at ψ = 0 with a zero reference, s
 
 /// The claim that Table 8's row of channel `c` is reproduced.
 const fn table8_row(text: &'static str, c: Channel, why: &'static str) -> ClaimDecl {
-    ClaimDecl {
-        text,
-        quantity: Quantity::Iae(c),
-        agents: Agents::Team,
-        expect: Expect::Printed {
-            values: &paper::TUNING_CASE_IAE.0[c.index()],
-            rel: PRINTED_REL,
-            why,
-        },
-    }
-}
-
-/// The claim that a channel reaches consensus within a bound of Section 4.1.
-const fn consensus_within(text: &'static str, c: Channel, bound: f64) -> ClaimDecl {
-    ClaimDecl {
-        text,
-        quantity: Quantity::ConsensusTime(c),
-        agents: Agents::Team,
-        expect: Expect::Below(bound),
-    }
+    let values = &paper::TUNING_CASE_IAE.0[c.index()];
+    let expect = Printed {
+        values,
+        rel: PRINTED_REL,
+        why,
+    };
+    claim(text, Quantity::Iae(c), Team, expect)
 }
 
 /// The claim that a shape of Table 13 is reached just before time `t`.
 const fn shape_reached(text: &'static str, t: f64) -> ClaimDecl {
-    ClaimDecl {
-        text,
-        quantity: Quantity::FormationErrorAt(t - BEFORE_SWITCH),
-        agents: Agents::Followers,
-        expect: Expect::AtMost(FORMATION_TOL),
-    }
+    let at = Quantity::FormationErrorAt(t - BEFORE_SWITCH);
+    claim(text, at, Followers, AtMost(FORMATION_TOL))
 }
 
-/// The claims of the fixed formation tracking a ramp (4.3, and 4.6).
-const RAMP_FORMED: ClaimDecl = ClaimDecl {
-    text: "the followers form the shape and track the leader",
-    quantity: Quantity::FormationSettledBehindRamp {
-        slope: paper::RAMP_SLOPE,
-        margin: 0.01,
-    },
-    agents: Agents::Followers,
-    expect: Expect::Reached,
-};
-const RAMP_LAG: ClaimDecl = ClaimDecl {
-    text: "(linear analysis) steady lag behind a ramp of slope v is k·v/K",
-    quantity: Quantity::RampLagError {
-        channel: Channel::X,
-        slope: paper::RAMP_SLOPE,
-    },
-    agents: Agents::Followers,
-    expect: Expect::AtMost(0.1),
-};
+// The claims of each experiment: the words, the quantity measured, on which
+// agents, and what the paper says. One claim per two lines, as a table.
 
+/// The fixed formation tracking a ramp (4.3, and again in 4.6).
+#[rustfmt::skip]
+const RAMP_FORMED: ClaimDecl = claim("the followers form the shape and track the leader",
+    FormationSettledBehindRamp { slope: paper::RAMP_SLOPE, margin: 0.01 }, Followers, Reached);
+#[rustfmt::skip]
+const RAMP_LAG: ClaimDecl = claim("(linear analysis) steady lag behind a ramp of slope v is k·v/K",
+    RampLagError { channel: Channel::X, slope: paper::RAMP_SLOPE }, Followers, AtMost(0.1));
+
+#[rustfmt::skip]
 const TUNING_CLAIMS: &[ClaimDecl] = &[
     COMPLETES,
-    ClaimDecl {
-        text: "the Table 7 gains give OPI = {paper} (Table 8)",
-        quantity: Quantity::Opi,
-        agents: Agents::Team,
-        expect: Expect::Printed {
-            values: &[paper::TUNING_CASE_OPI],
-            rel: PRINTED_REL,
-            why: OPI_WHY,
-        },
-    },
-    table8_row(
-        "Table 8: x IAE (L−F1 / L−F2 / F1−F2) = {paper}",
-        Channel::X,
-        XY_IAE_WHY,
-    ),
-    table8_row(
-        "Table 8: y IAE (L−F1 / L−F2 / F1−F2) = {paper}",
-        Channel::Y,
-        XY_IAE_WHY,
-    ),
-    table8_row(
-        "Table 8: z (altitude) IAE (L−F1 / L−F2 / F1−F2) = {paper}",
-        Channel::Altitude,
-        ALTITUDE_IAE_WHY,
-    ),
-    table8_row(
-        "Table 8: ψ IAE (L−F1 / L−F2 / F1−F2) = {paper}",
-        Channel::Psi,
-        PSI_IAE_WHY,
-    ),
+    claim("the Table 7 gains give OPI = {paper} (Table 8)", Opi, Team,
+        Printed { values: &[paper::TUNING_CASE_OPI], rel: PRINTED_REL, why: OPI_WHY }),
+    table8_row("Table 8: x IAE (L−F1 / L−F2 / F1−F2) = {paper}", Channel::X, XY_IAE_WHY),
+    table8_row("Table 8: y IAE (L−F1 / L−F2 / F1−F2) = {paper}", Channel::Y, XY_IAE_WHY),
+    table8_row("Table 8: z (altitude) IAE (L−F1 / L−F2 / F1−F2) = {paper}", Channel::Altitude,
+        ALTITUDE_IAE_WHY),
+    table8_row("Table 8: ψ IAE (L−F1 / L−F2 / F1−F2) = {paper}", Channel::Psi, PSI_IAE_WHY),
 ];
 
+#[rustfmt::skip]
 const CONSENSUS_CLAIMS: &[ClaimDecl] = &[
     COMPLETES,
-    consensus_within(
-        "x consensus in less than {paper} s",
-        Channel::X,
-        paper::CONSENSUS_TIME_XY,
-    ),
-    consensus_within(
-        "y consensus in less than {paper} s",
-        Channel::Y,
-        paper::CONSENSUS_TIME_XY,
-    ),
-    consensus_within(
-        "altitude consensus in less than {paper} s",
-        Channel::Altitude,
-        paper::CONSENSUS_TIME_ALTITUDE_PSI,
-    ),
-    consensus_within(
-        "ψ consensus in less than {paper} s",
-        Channel::Psi,
-        paper::CONSENSUS_TIME_ALTITUDE_PSI,
-    ),
-    ClaimDecl {
-        text: "(linear analysis, PAPER-NOTES) the symmetric start of Table 9 excites only λ = 3: x reaches consensus \
-               before the slow λ = 1 mode could",
-        quantity: Quantity::SlowestModeRatio(Channel::X),
-        agents: Agents::Followers,
-        expect: Expect::Below(1.0),
-    },
+    claim("x consensus in less than {paper} s",
+        ConsensusTime(Channel::X), Team, Below(paper::CONSENSUS_TIME_XY)),
+    claim("y consensus in less than {paper} s",
+        ConsensusTime(Channel::Y), Team, Below(paper::CONSENSUS_TIME_XY)),
+    claim("altitude consensus in less than {paper} s",
+        ConsensusTime(Channel::Altitude), Team, Below(paper::CONSENSUS_TIME_ALTITUDE_PSI)),
+    claim("ψ consensus in less than {paper} s",
+        ConsensusTime(Channel::Psi), Team, Below(paper::CONSENSUS_TIME_ALTITUDE_PSI)),
+    claim("(linear analysis, PAPER-NOTES) the symmetric start of Table 9 excites only λ = 3: \
+           x reaches consensus before the slow λ = 1 mode could",
+        SlowestModeRatio(Channel::X), Followers, Below(1.0)),
 ];
 
+#[rustfmt::skip]
 const TRIANGLE_CLAIMS: &[ClaimDecl] = &[
     COMPLETES,
-    ClaimDecl {
-        text: "the triangle is formed after a few seconds and kept",
-        quantity: Quantity::FormationSettled { tol: FORMATION_TOL },
-        agents: Agents::Followers,
-        expect: Expect::AtMost(15.0),
-    },
-    ClaimDecl {
-        text: "the shape is kept fixed while the leader climbs",
-        quantity: Quantity::FinalFormationError,
-        agents: Agents::Followers,
-        expect: Expect::AtMost(0.01),
-    },
-    ClaimDecl {
-        text: "the followers' altitude matches the leader's path",
-        quantity: Quantity::LargestDeviation(Channel::Altitude),
-        agents: Agents::Followers,
-        expect: Expect::Below(0.01),
-    },
+    claim("the triangle is formed after a few seconds and kept",
+        FormationSettled { tol: FORMATION_TOL }, Followers, AtMost(15.0)),
+    claim("the shape is kept fixed while the leader climbs",
+        FinalFormationError, Followers, AtMost(0.01)),
+    claim("the followers' altitude matches the leader's path",
+        LargestDeviation(Channel::Altitude), Followers, Below(0.01)),
 ];
 
 const RAMP_CLAIMS: &[ClaimDecl] = &[COMPLETES, RAMP_FORMED, RAMP_LAG];
 
+#[rustfmt::skip]
 const HELIX_CLAIMS: &[ClaimDecl] = &[
     COMPLETES,
-    ClaimDecl {
-        text: "the triangle is kept while rotating with the leader",
-        quantity: Quantity::FormationPeakAfter(40.0),
-        agents: Agents::Followers,
-        expect: Expect::AtMost(0.1),
-    },
-    ClaimDecl {
-        text: "the formation's orientation follows the leader's polar angle θ_L",
-        quantity: Quantity::SlotBearing {
-            offset: paper::HELIX_OFFSETS[0],
-            after: 40.0,
-        },
-        agents: Agents::Follower(0),
-        expect: Expect::Below(5.0),
-    },
+    claim("the triangle is kept while rotating with the leader",
+        FormationPeakAfter(40.0), Followers, AtMost(0.1)),
+    claim("the formation's orientation follows the leader's polar angle θ_L",
+        SlotBearing { offset: paper::HELIX_OFFSETS[0], after: 40.0 }, Follower(0), Below(5.0)),
 ];
 
+#[rustfmt::skip]
 const SWITCHING_CLAIMS: &[ClaimDecl] = &[
     COMPLETES,
-    shape_reached(
-        "interval 1 of Table 13: a line along y is reached",
-        paper::SWITCHING_INSTANTS[0],
-    ),
-    shape_reached(
-        "interval 2: a triangle headed by the leader is reached",
-        paper::SWITCHING_INSTANTS[1],
-    ),
-    shape_reached(
-        "interval 3: a line along x is reached",
-        paper::SWITCHING_INSTANTS[2],
-    ),
-    shape_reached(
-        "interval 4: a triangle headed by follower 2 is reached",
-        paper::SWITCHING_T_FINAL,
-    ),
+    shape_reached("interval 1 of Table 13: a line along y is reached", paper::SWITCHING_INSTANTS[0]),
+    shape_reached("interval 2: a triangle headed by the leader is reached", paper::SWITCHING_INSTANTS[1]),
+    shape_reached("interval 3: a line along x is reached", paper::SWITCHING_INSTANTS[2]),
+    shape_reached("interval 4: a triangle headed by follower 2 is reached", paper::SWITCHING_T_FINAL),
 ];
 
+#[rustfmt::skip]
 const DISTURBANCE_CLAIMS: &[ClaimDecl] = &[
     COMPLETES,
     RAMP_FORMED,
     RAMP_LAG,
-    ClaimDecl {
-        text: "the formation survives the disturbances with small peaks",
-        quantity: Quantity::FormationPeakAboveRampLag {
-            after: paper::DISTURBANCE_FWZ_AT,
-            slope: paper::RAMP_SLOPE,
-        },
-        agents: Agents::Followers,
-        expect: Expect::AtMost(0.05),
-    },
-    ClaimDecl {
-        text: "the leader rejects the 100 N f_wz step (IADRC)",
-        quantity: Quantity::Recovery {
-            channel: Channel::Altitude,
-            at: paper::DISTURBANCE_FWZ_AT,
-            tol: 0.01,
-        },
-        agents: Agents::Leader,
-        expect: Expect::Below(5.0),
-    },
+    claim("the formation survives the disturbances with small peaks",
+        FormationPeakAboveRampLag { after: paper::DISTURBANCE_FWZ_AT, slope: paper::RAMP_SLOPE },
+        Followers, AtMost(0.05)),
+    claim("the leader rejects the 100 N f_wz step (IADRC)",
+        Recovery { channel: Channel::Altitude, at: paper::DISTURBANCE_FWZ_AT, tol: 0.01 },
+        Leader, Below(5.0)),
 ];
 
 const EXPERIMENTS: &[Experiment] = &[
