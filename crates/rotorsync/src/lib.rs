@@ -21,6 +21,7 @@ pub mod math;
 pub mod metrics;
 pub mod model;
 pub mod paper;
+pub mod rng;
 pub mod scenario;
 pub mod signal;
 pub mod sim;

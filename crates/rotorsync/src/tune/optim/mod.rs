@@ -43,8 +43,6 @@ pub use de::{De, DeConfig};
 pub use ga::{Crossover, Ga, GaConfig, Mutation, Selection};
 
 use crate::scenario::{ScenarioError, with_defaults};
-use rand::rngs::ChaCha8Rng;
-use rand::{Rng, SeedableRng};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
@@ -617,49 +615,9 @@ where
 // ---------------------------------------------------------------------------
 // Shared internals.
 
-/// Random numbers of one generation: ChaCha8 seeded from the run's seed, on
-/// the stream numbered by the generation. The conversions below are written
-/// out here so that the sequence depends only on ChaCha8's output words.
-pub(crate) struct Stream(ChaCha8Rng);
-
-impl Stream {
-    /// The stream `stream` of the run seeded with `seed`.
-    pub(crate) fn new(seed: u64, stream: u64) -> Self {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        rng.set_stream(stream);
-        Self(rng)
-    }
-
-    /// Uniform in `[0, 1)`, 53 random bits.
-    pub(crate) fn uniform(&mut self) -> f64 {
-        (self.0.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-    }
-
-    /// Uniform index in `0..n` (`n ≥ 1`), by multiply-shift (bias < 2⁻⁵⁰).
-    pub(crate) fn index(&mut self, n: usize) -> usize {
-        ((u128::from(self.0.next_u64()) * n as u128) >> 64) as usize
-    }
-
-    /// True with probability `p`.
-    pub(crate) fn chance(&mut self, p: f64) -> bool {
-        self.uniform() < p
-    }
-
-    /// Standard normal deviate (Box–Muller, one of the pair).
-    pub(crate) fn normal(&mut self) -> f64 {
-        let u1 = 1.0 - self.uniform(); // (0, 1]
-        let u2 = self.uniform();
-        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-    }
-
-    /// Fisher–Yates shuffle.
-    pub(crate) fn shuffle<T>(&mut self, items: &mut [T]) {
-        for i in (1..items.len()).rev() {
-            let j = self.index(i + 1);
-            items.swap(i, j);
-        }
-    }
-}
+/// Random numbers of one generation: the stream numbered by the generation
+/// of the run's seed ([`crate::rng::Stream`]).
+pub(crate) use crate::rng::Stream;
 
 /// Ranking key of a fitness value: non-finite values rank last.
 pub(crate) fn fitness_key(f: f64) -> f64 {
