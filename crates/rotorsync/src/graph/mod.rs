@@ -21,6 +21,7 @@
 //! * [`spec`] is the serde form ([`GraphSpec`]): a graph may be written as an
 //!   edge list, an adjacency matrix or a Laplacian.
 
+pub mod generate;
 pub mod modes;
 pub mod reach;
 pub mod spec;
