@@ -5,6 +5,8 @@
 //! rotated by a heading angle θ_L: `ρ = R(θ_L)·(ρ_x, ρ_y)`, which is Table 11
 //! for offsets (−1, +1) and (−1, −1).
 
+pub mod layout;
+
 use crate::signal::Formula;
 use serde::{Deserialize, Serialize};
 
