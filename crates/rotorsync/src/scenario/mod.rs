@@ -146,3 +146,6 @@ where
     }
     from_value(base, prefix)
 }
+
+#[cfg(test)]
+mod tests;

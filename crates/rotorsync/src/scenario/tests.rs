@@ -1,0 +1,471 @@
+//! Tests of scenario loading: the exact message of every check, in the order
+//! the checks run, and the graph forms a file may use.
+
+use super::*;
+
+/// Pieces the files of [`MESSAGES`] are written with.
+const PIECES: [(&str, &str); 6] = [
+    ("$SIM", "[sim]\ndt = 0.001\nt_final = 1.0\n"),
+    (
+        "$TEAM",
+        "[[agents]]\nid = \"L\"\ncontroller = { kind = \"leader\" }\n\
+         [[agents]]\nid = \"F\"\ncontroller = { kind = \"follower\" }\n\
+         [[agents]]\nid = \"G\"\ncontroller = { kind = \"follower\" }\n\
+         [graph]\nedges = [{ from = \"L\", to = \"F\" }, { from = \"F\", to = \"G\" }]\n",
+    ),
+    (
+        "$GRAPH",
+        "[graph]\nedges = [{ from = \"L\", to = \"F\" }, { from = \"F\", to = \"G\" }]\n",
+    ),
+    (
+        "$L",
+        "[[agents]]\nid = \"L\"\ncontroller = { kind = \"leader\" }\n",
+    ),
+    (
+        "$F",
+        "[[agents]]\nid = \"F\"\ncontroller = { kind = \"follower\" }\n",
+    ),
+    (
+        "$G",
+        "[[agents]]\nid = \"G\"\ncontroller = { kind = \"follower\" }\n",
+    ),
+];
+
+/// A file of [`MESSAGES`] with its pieces written out.
+fn expand(src: &str) -> String {
+    let mut s = src.to_string();
+    for (name, text) in PIECES {
+        s = s.replace(name, text);
+    }
+    s
+}
+
+/// What loading says about a file: `OK` or the error as `check` prints it
+/// after `FILE: `.
+fn message(src: &str) -> String {
+    match Scenario::from_toml_str(&expand(src), "s") {
+        Ok(_) => "OK".to_string(),
+        Err(e) => e.to_string(),
+    }
+}
+
+/// Bad (and two good) files with the exact message of the first problem,
+/// recorded before loading was split into one function per section. Several
+/// files have more than one problem: the one reported must stay the same.
+const MESSAGES: &[(&str, &str)] = &[
+    (
+        "[sim]\ndt = -1.0\nt_final = 1.0\n$L",
+        "field `sim.dt`: must be a positive number, got -1",
+    ),
+    (
+        "[sim]\ndt = 0.01\nt_final = 0.001\n$L",
+        "field `sim.t_final`: must be at least dt = 0.01, got 0.001",
+    ),
+    (
+        "$SIMcontrol_period = 0.0015\n$L",
+        "field `sim.control_period`: must be a whole multiple of dt = 0.001, got 0.0015",
+    ),
+    (
+        "$SIMcontrol_period = -1.0\n$L",
+        "field `sim.control_period`: must be a positive number, got -1",
+    ),
+    (
+        "$SIMrecord_every = 0.0\n$L",
+        "field `sim.record_every`: must be a positive number, got 0",
+    ),
+    (
+        "$SIMrtol = 0.0\n$L",
+        "field `sim.rtol`: must be a positive number, got 0",
+    ),
+    (
+        "$SIMatol = -1.0\n$L",
+        "field `sim.atol`: must be a positive number, got -1",
+    ),
+    (
+        "$SIM[sim.bounds]\nmax_tilt_deg = 95.0\n$L",
+        "field `sim.bounds.max_tilt_deg`: must be in (0, 90), got 95",
+    ),
+    (
+        "$SIM[sim.bounds]\nmax_position = 0.0\n$L",
+        "field `sim.bounds.max_position`: must be a positive number, got 0",
+    ),
+    (
+        "$SIM[sim.bounds]\nmax_speed = -1.0\n$L",
+        "field `sim.bounds.max_speed`: must be a positive number, got -1",
+    ),
+    (
+        "$SIM[sim.bounds]\nmax_rate = nan\n$L",
+        "field `sim.bounds.max_rate`: must be a positive number, got NaN",
+    ),
+    (
+        "$SIM",
+        "field `agents`: no agents: add at least one [[agents]] table",
+    ),
+    (
+        "$SIM[vehicle]\nm = -1.0\n",
+        "field `agents`: no agents: add at least one [[agents]] table",
+    ),
+    (
+        "$SIM[vehicle]\nm = -1.0\n$L",
+        "field `vehicle.m`: must be a positive finite number, got -1",
+    ),
+    (
+        "$SIM[vehicle]\nomega_min = 300.0\nomega_max = 100.0\n$L",
+        "field `vehicle.omega_max`: must exceed omega_min (300), got 100",
+    ),
+    (
+        "$SIM[vehicle]\nJp = -1.0\n$L",
+        "field `vehicle.Jp`: must be >= 0, got -1",
+    ),
+    (
+        "$SIM[vehicle]\nmotor_tau = 0.0\n$L",
+        "field `vehicle.motor_tau`: must be > 0, got 0",
+    ),
+    (
+        "$SIM[vehicle]\nomega_min = -1.0\n$L",
+        "field `vehicle.omega_min`: must be >= 0, got -1",
+    ),
+    (
+        "$SIM[vehicle]\nomega_max = 0.0\n$L",
+        "field `vehicle.omega_max`: must be > 0, got 0",
+    ),
+    (
+        "$SIM[vehicle]\nIzz = inf\n$L",
+        "field `vehicle.Izz`: must be a positive finite number, got inf",
+    ),
+    (
+        "$SIM$L[[agents]]\nid = \"F\"\nvehicle = { Ixx = 0.0 }\n",
+        "field `agents[1].vehicle.Ixx`: must be a positive finite number, got 0",
+    ),
+    (
+        "$SIM[consensus]\nK_x = inf\n$TEAM",
+        "field `consensus.K_x`: must be finite, got inf",
+    ),
+    (
+        "$SIM[consensus]\nK_q = 1.0\n$TEAM",
+        "field `consensus.K_q`: unknown field `K_q`, expected one of `k_x`, `K_x`, `k_y`, `K_y`, `K_z1`, `K_z2`, `K_psi1`, `K_psi2`, `gravity_feedforward`",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a.b\"\n",
+        "field `agents[0].id`: `a.b` is not a usable id (non-empty, no '.', ',', spaces or quotes)",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"\"\n",
+        "field `agents[0].id`: `` is not a usable id (non-empty, no '.', ',', spaces or quotes)",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\n[[agents]]\nid = \"b\"\n[[agents]]\nid = \"a\"\n",
+        "field `agents[2].id`: agent id `a` is used twice",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\nvehicle = { m = -1.0 }\n[[agents]]\nid = \"a\"\n",
+        "field `agents[0].vehicle.m`: must be a positive finite number, got -1",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\n[[agents]]\nid = \"a\"\nvehicle = { m = -1.0 }\n",
+        "field `agents[1].id`: agent id `a` is used twice",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\ninitial = { height = 1.0 }\n",
+        "field `agents[0].initial.height`: unknown state `height`, expected one of altitude, x, y, z, phi, theta, psi, u, v, w, p, q, r",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\ninitial = { altitude = 1.0, z = 1.0 }\n",
+        "field `agents[0].initial.altitude`: give either `z` or `altitude`, not both",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\ninitial = { theta = 1.56 }\n",
+        "field `agents[0].initial.theta`: pitch at or beyond the gimbal-lock bound",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\ninitial = { x = nan }\n",
+        "field `agents[0].initial.x`: must be finite",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\ncontroller = { gains = 1 }\n",
+        "field `agents[0].controller.kind`: missing: one of open_loop, leader, follower",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\ncontroller = { kind = 1 }\n",
+        "field `agents[0].controller.kind`: must be a string",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\ncontroller = { kind = \"pid\" }\n",
+        "field `agents[0].controller.kind`: unknown kind `pid`, expected open_loop, leader or follower",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\ncontroller = { kind = \"open_loop\" }\n",
+        "field `agents[0].controller`: open_loop needs `schedule` or `rotor_schedule`",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\ncontroller = { kind = \"open_loop\", schedule = [[0,1,0,0,0]], rotor_schedule = [[0,1,1,1,1]] }\n",
+        "field `agents[0].controller`: give either `schedule` or `rotor_schedule`, not both",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\ncontroller = { kind = \"open_loop\", schedule = [[0,1,0,0,0]], rows = 1 }\n",
+        "field `agents[0].controller.rows`: unknown key for kind = \"open_loop\" (expected schedule or rotor_schedule)",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\ncontroller = { kind = \"open_loop\", schedule = [[0,1,0]] }\n",
+        "field `agents[0].controller.schedule[0]`: a row has 5 numbers [t, a, b, c, d], got 3",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\ncontroller = { kind = \"open_loop\", schedule = [[1,1,0,0,0],[0.5,1,0,0,0]] }\n",
+        "field `agents[0].controller.schedule[1]`: schedule is not sorted in time: t = 0.5 follows t = 1",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\ncontroller = { kind = \"open_loop\", schedule = [] }\n",
+        "field `agents[0].controller.schedule`: needs at least one row",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\ncontroller = { kind = \"open_loop\", rotor_schedule = [[0,1,0,0,inf]] }\n",
+        "field `agents[0].controller.rotor_schedule[0]`: values must be finite",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\ncontroller = { kind = \"leader\", gain = 1 }\n",
+        "field `agents[0].controller.gain`: unknown field `gain`, expected one of `references`, `x`, `y`, `altitude`, `roll`, `pitch`, `yaw`, `limits`",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\ncontroller = { kind = \"leader\", references = { z = 1.0, altitude = 1.0 } }\n",
+        "field `agents[0].controller.references`: give either `z` or `altitude`, not both",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\ncontroller = { kind = \"leader\", references = { x = \"2t\" } }\n",
+        "field `agents[0].controller.references.x`: in formula \"2t\" at column 2: expected an operator or end of input, found \"t\" (implicit multiplication is not supported: write \"*\")",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\ncontroller = { kind = \"leader\", references = { z = \"u(t-1)\" } }\n",
+        "OK",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\ncontroller = { kind = \"leader\", limits = { thrust = [5.0, 1.0] } }\n",
+        "field `agents[0].controller.limits.thrust`: needs min < max, got [5, 1]",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\ncontroller = { kind = \"leader\", limits = { max_tilt_deg = 95.0 } }\n",
+        "field `agents[0].controller.limits.max_tilt_deg`: must be in (0, 90), got 95",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\ncontroller = { kind = \"leader\", limits = { torque = [1.0, 0.0, 1.0] } }\n",
+        "field `agents[0].controller.limits.torque`: limits must be positive, got [1.0, 0.0, 1.0]",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\ncontroller = { kind = \"leader\", roll = { b0_meaning = \"gain\" } }\n",
+        "field `agents[0].controller.roll.b0_meaning`: unknown variant `gain`, expected `inertia` or `input_gain`",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\ncontroller = { kind = \"leader\", altitude = { omega0 = -1.0 } }\n",
+        "field `agents[0].controller.altitude.omega0`: is -1, must be positive and finite",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\ncontroller = { kind = \"leader\", altitude = { nlpd = { e1 = { alpha = -1.0 } } } }\n",
+        "field `agents[0].controller.altitude.nlpd.e1.alpha`: is -1, must be positive and finite",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\ncontroller = { kind = \"leader\", x = { p = { alpha = -1.0 } } }\n",
+        "field `agents[0].controller.x.p.alpha`: is -1, must be positive and finite",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\ncontroller = { kind = \"leader\", y = { i = { k1 = -1.0 } } }\n",
+        "field `agents[0].controller.y.i.k1`: is -1, must be non-negative and finite",
+    ),
+    (
+        "$SIM$L[[agents]]\nid = \"F\"\ncontroller = { kind = \"follower\", gains = { K_x = inf } }\n[graph]\nedges = [{ from = \"L\", to = \"F\" }]\n",
+        "field `agents[1].controller.gains.K_x`: must be finite, got inf",
+    ),
+    (
+        "$SIM$L[[agents]]\nid = \"F\"\ncontroller = { kind = \"follower\", limits = { thrust = [1.0, 1.0] } }\n[graph]\nedges = [{ from = \"L\", to = \"F\" }]\n",
+        "field `agents[1].controller.limits.thrust`: needs min < max, got [1, 1]",
+    ),
+    (
+        "$SIM$L[[agents]]\nid = \"F\"\ncontroller = { kind = \"follower\", pitch = { itd = { r = 0.0 } } }\n[graph]\nedges = [{ from = \"L\", to = \"F\" }]\n",
+        "field `agents[1].controller.pitch.itd.r`: is 0, must be positive and finite",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\nrole = \"follower\"\ncontroller = { kind = \"leader\" }\n",
+        "field `agents[0].role`: a follower needs controller kind = \"follower\"",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\nrole = \"leader\"\ncontroller = { kind = \"follower\" }\n",
+        "field `agents[0].role`: controller kind = \"follower\" needs role = \"follower\"",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\nrole = \"solo\"\ncontroller = { kind = \"follower\" }\n",
+        "field `agents[0].role`: controller kind = \"follower\" needs role = \"follower\"",
+    ),
+    (
+        "$SIM$L[[agents]]\nid = \"M\"\nrole = \"leader\"\n",
+        "field `agents[1].role`: a second leader: `L` is already the leader",
+    ),
+    (
+        "$SIM$L$F",
+        "field `graph`: followers need a communication graph: add [graph] with edges",
+    ),
+    (
+        "$SIM$L$F$G[graph]\nedges = []\nadjacency = []\n",
+        "field `graph`: give either `edges` or `adjacency`, not both",
+    ),
+    (
+        "$SIM$L$F$G[graph]\n",
+        "field `graph`: needs `edges` or `adjacency`",
+    ),
+    (
+        "$SIM$L$F$G[graph]\nedges = [{ from = \"X\", to = \"F\" }]\n",
+        "field `graph.edges[0].from`: unknown agent `X`",
+    ),
+    (
+        "$SIM$L$F$G[graph]\nedges = [{ from = \"L\", to = \"Y\" }]\n",
+        "field `graph.edges[0].to`: unknown agent `Y`",
+    ),
+    (
+        "$SIM$L$F$G[graph]\nedges = [{ from = \"F\", to = \"F\" }]\n",
+        "field `graph.edges`: edge (1 -> 1) is a self loop; agents do not receive from themselves",
+    ),
+    (
+        "$SIM$L$F$G[graph]\nedges = [{ from = \"L\", to = \"F\" }, { from = \"L\", to = \"G\" }, { from = \"L\", to = \"F\", weight = 2.0 }]\n",
+        "field `graph.edges`: edge (0 -> 1) is given more than once",
+    ),
+    (
+        "$SIM$L$F$G[graph]\nedges = [{ from = \"L\", to = \"F\", weight = -1.0 }]\n",
+        "field `graph.edges`: edge (0 -> 1) has weight -1; weights must be finite and non-negative",
+    ),
+    (
+        "$SIM$L$F$G[graph]\nedges = [{ from = \"L\", to = \"F\", w = 1.0 }]\n",
+        "field `graph.edges[0].w`: unknown field `w`, expected one of `from`, `to`, `weight`",
+    ),
+    (
+        "$SIM$L$F$G[graph]\nadjacency = [[0, 0], [1, 0]]\n",
+        "field `graph.adjacency`: must be 3×3 for 3 agents, got 2 rows",
+    ),
+    (
+        "$SIM$L$F$G[graph]\nadjacency = [[0, 0, 0], [1, 1, 0], [0, 1, 0]]\n",
+        "field `graph.adjacency`: adjacency row 1 has 1 on the diagonal; it must be 0 (no self loops)",
+    ),
+    (
+        "$SIM$L$F$G[graph]\nadjacency = [[0, 0, 0], [1, 0], [0, 1, 0]]\n",
+        "field `graph.adjacency`: matrix row 1 has 2 entries; a square matrix of 3 rows needs 3",
+    ),
+    (
+        "$SIM$L$F$G[graph]\nadjacency = [[0, 0, 0], [1, 0, 0], [0, -1, 0]]\n",
+        "field `graph.adjacency`: matrix entry (2, 1) = -1 gives edge (1 -> 2) a weight that is negative or not finite",
+    ),
+    (
+        "$SIM$L$F$G[graph]\nedges = [{ from = \"L\", to = \"F\" }]\n",
+        "field `graph`: no directed spanning tree from the leader `L` at t = 0: follower(s) G receive nothing from it",
+    ),
+    (
+        "$SIM$F$G[graph]\nedges = [{ from = \"F\", to = \"G\" }]\n[[agents]]\nid = \"H\"\ncontroller = { kind = \"follower\" }\n",
+        "field `graph`: leaderless graph at t = 0 has no directed spanning tree: consensus is impossible",
+    ),
+    (
+        "$SIM$F$G[graph]\nedges = [{ from = \"F\", to = \"G\" }, { from = \"G\", to = \"F\" }]\n",
+        "OK",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"H\"\n$F$G[graph]\nedges = [{ from = \"F\", to = \"G\" }]\n",
+        "field `graph`: leaderless graph at t = 0 has no directed spanning tree: consensus is impossible",
+    ),
+    (
+        "$SIM$TEAM[[graph.schedule]]\nt = 0.0\nedges = []\n",
+        "field `graph.schedule[0].t`: switch times must increase from 0, got 0 after 0",
+    ),
+    (
+        "$SIM$TEAM[[graph.schedule]]\nt = 0.5\nedges = [{ from = \"L\", to = \"F\" }, { from = \"L\", to = \"G\" }]\n[[graph.schedule]]\nt = 0.4\nedges = []\n",
+        "field `graph.schedule[1].t`: switch times must increase from 0, got 0.4 after 0.5",
+    ),
+    (
+        "$SIM$TEAM[[graph.schedule]]\nt = 0.5\nedges = [{ from = \"L\", to = \"F\" }]\n",
+        "field `graph.schedule[0]`: no directed spanning tree from the leader `L` at t = 0.5: follower(s) G receive nothing from it",
+    ),
+    (
+        "$SIM$TEAM[[graph.schedule]]\nt = 0.5\nedges = [{ from = \"Q\", to = \"F\" }]\n",
+        "field `graph.schedule[0].edges[0].from`: unknown agent `Q`",
+    ),
+    (
+        "$SIM$TEAM[[graph.schedule]]\nt = 0.5\nadjacency = [[0]]\n",
+        "field `graph.schedule[0].adjacency`: must be 3×3 for 3 agents, got 1 rows",
+    ),
+    (
+        "$SIM$TEAM[[graph.schedule]]\nt = 0.5\n",
+        "field `graph.schedule[0]`: needs `edges` or `adjacency`",
+    ),
+    (
+        "$SIM$TEAM[[disturbances]]\nagent = \"Q\"\nquantity = \"f_wx\"\nshape = \"step\"\nstart = 0.0\namplitude = 1.0\n",
+        "field `disturbances[0].agent`: no agent with id `Q`",
+    ),
+    (
+        "$SIM$TEAM[[disturbances]]\nagent = \"L\"\nquantity = \"f_wx\"\nshape = \"step\"\nstart = nan\namplitude = 1.0\n",
+        "field `disturbances[0].start`: must be finite",
+    ),
+    (
+        "$SIM$TEAM[[disturbances]]\nagent = \"L\"\nquantity = \"f_wx\"\nshape = \"step\"\nstart = 0.0\namplitude = inf\n",
+        "field `disturbances[0].amplitude`: must be finite",
+    ),
+    (
+        "$SIM$TEAM[[disturbances]]\nagent = \"L\"\nquantity = \"f_wx\"\nshape = \"pulse\"\nstart = 0.0\namplitude = 1.0\n",
+        "field `disturbances[0].width`: a pulse needs a width",
+    ),
+    (
+        "$SIM$TEAM[[disturbances]]\nagent = \"L\"\nquantity = \"f_wx\"\nshape = \"step\"\nstart = 0.0\nwidth = 1.0\namplitude = 1.0\n",
+        "field `disturbances[0].width`: a step has no width",
+    ),
+    (
+        "$SIM$TEAM[[disturbances]]\nagent = \"L\"\nquantity = \"f_wx\"\nshape = \"pulse\"\nstart = 0.0\nwidth = 0.0\namplitude = 1.0\n",
+        "field `disturbances[0].width`: must be a positive number, got 0",
+    ),
+    (
+        "$SIM$TEAM[[disturbances]]\nagent = \"L\"\nquantity = \"force_x\"\nshape = \"pulse\"\nstart = 0.0\nwidth = 0.0\namplitude = 1.0\n",
+        "field `disturbances[0].quantity`: unknown variant `force_x`, expected one of `f_wx`, `f_wy`, `f_wz`, `tau_wx`, `tau_wy`, `tau_wz`",
+    ),
+    (
+        "$SIM$L$F$G[graph]\nedges = []\n[[disturbances]]\nagent = \"Q\"\nquantity = \"f_wx\"\nshape = \"step\"\nstart = 0.0\namplitude = 1.0\n",
+        "field `disturbances[0].agent`: no agent with id `Q`",
+    ),
+    (
+        "$SIM$TEAM[metrics]\nconsensus_fraction = 0.0\n",
+        "field `metrics.consensus_fraction`: must be a positive number, got 0",
+    ),
+    (
+        "$SIM$TEAM[metrics]\nconsensus_floor = -1.0\n",
+        "field `metrics.consensus_floor`: must be a positive number, got -1",
+    ),
+    (
+        "$SIM$TEAM[metrics]\nsettle_time = -1.0\n",
+        "field `metrics.settle_time`: must be >= 0, got -1",
+    ),
+    (
+        "$SIM$TEAM[metrics]\nopi = { pair = [1.0] }\n",
+        "field `metrics.opi`: 1 pair weights given for 3 agent pairs",
+    ),
+    (
+        "$SIM$TEAM[metrics]\nopi = { channel = [1.0, -1.0, 0.0, 0.0] }\n",
+        "field `metrics.opi`: OPI weight for channel y is -1; it must be finite and non-negative",
+    ),
+    (
+        "$SIM$TEAM[metrics]\nconsensus_fraction = 0.0\nconsensus_floor = 0.0\nsettle_time = -1.0\nopi = { pair = [1.0] }\n",
+        "field `metrics.opi`: 1 pair weights given for 3 agent pairs",
+    ),
+    (
+        "[sim]\nrtol = 0.0\ndt = 0.001\nt_final = 1.0\n[vehicle]\nm = -1.0\n$TEAM[metrics]\nconsensus_fraction = 0.0\n",
+        "field `sim.rtol`: must be a positive number, got 0",
+    ),
+    (
+        "$SIM$L$F$G[graph]\nedges = []\n[metrics]\nconsensus_fraction = 0.0\n",
+        "field `graph`: no directed spanning tree from the leader `L` at t = 0: follower(s) F, G receive nothing from it",
+    ),
+    (
+        "$SIM$TEAM[formation]\nframe = \"body\"\n",
+        "field `formation.frame`: unknown variant `body`, expected one of `inertial`, `leader_yaw`, `leader_velocity`, `leader_polar`, `leader_polar_printed`",
+    ),
+    (
+        "$SIM[[agents]]\nid = \"a\"\n[[agents]]\nid = \"b\"\n[metrics]\nopi = { pair = [1.0, 1.0] }\n",
+        "field `metrics.opi`: 2 pair weights given for 1 agent pairs",
+    ),
+];
+
+#[test]
+fn every_check_gives_its_exact_message_in_order() {
+    for (src, want) in MESSAGES {
+        assert_eq!(message(src), *want, "file:\n{}", expand(src));
+    }
+}
