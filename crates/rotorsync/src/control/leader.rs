@@ -44,15 +44,32 @@ pub struct ReferenceSet {
     pub rate: [Formula; 4],
 }
 
+/// Why [`ReferenceSet::new`] refuses a `references` table.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ReferenceError {
+    /// Both vertical references given.
+    #[error("give either `z` or `altitude`, not both")]
+    BothVertical,
+    /// `−z_ref` could not be compiled from the `z` formula.
+    #[error(transparent)]
+    Formula(#[from] crate::signal::FormulaError),
+}
+
+/// Lets constructors that still report a `String` use `?` on
+/// [`ReferenceSet::new`].
+impl From<ReferenceError> for String {
+    fn from(e: ReferenceError) -> String {
+        e.to_string()
+    }
+}
+
 impl ReferenceSet {
     /// Compiles references; fails when both `z` and `altitude` are given.
-    pub fn new(r: &References) -> Result<Self, String> {
+    pub fn new(r: &References) -> Result<Self, ReferenceError> {
         let zero = || Formula::constant(0.0);
         let h = match (&r.z, &r.altitude) {
-            (Some(_), Some(_)) => return Err("give either `z` or `altitude`, not both".into()),
-            (Some(z), None) => {
-                Formula::parse(&format!("-({})", z.source())).map_err(|e| e.to_string())?
-            }
+            (Some(_), Some(_)) => return Err(ReferenceError::BothVertical),
+            (Some(z), None) => Formula::parse(&format!("-({})", z.source()))?,
             (None, Some(h)) => h.clone(),
             (None, None) => zero(),
         };
@@ -166,8 +183,9 @@ impl Leader {
     /// Builds the cascade for control period `dt` and gravity `g`.
     pub fn new(cfg: &LeaderConfig, dt: f64, g: f64) -> Result<Self, ControlError> {
         Ok(Leader {
-            refs: ReferenceSet::new(&cfg.references)
-                .map_err(|reason| ControlError::References { reason })?,
+            refs: ReferenceSet::new(&cfg.references).map_err(|e| ControlError::References {
+                reason: e.to_string(),
+            })?,
             x: Nlpid::new(cfg.x),
             y: Nlpid::new(cfg.y),
             altitude: Iadrc::new(&cfg.altitude, dt)?,

@@ -47,22 +47,22 @@ pub struct CommandLimits {
 }
 
 impl CommandLimits {
-    /// Checks that the limits make sense; `(field, reason)` on failure.
-    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+    /// Checks that the limits make sense; the first problem, naming its field.
+    pub fn validate(&self) -> Result<(), LimitsError> {
         if let Some(t) = self.max_tilt_deg
             && !(t > 0.0 && t < 90.0)
         {
-            return Err(("max_tilt_deg", format!("must be in (0, 90), got {t}")));
+            return Err(LimitsError::MaxTilt(t));
         }
         if let Some([lo, hi]) = self.thrust
             && !(lo.is_finite() && hi.is_finite() && lo < hi)
         {
-            return Err(("thrust", format!("needs min < max, got [{lo}, {hi}]")));
+            return Err(LimitsError::Thrust(lo, hi));
         }
         if let Some(t) = self.torque
             && !t.iter().all(|v| v.is_finite() && *v > 0.0)
         {
-            return Err(("torque", format!("limits must be positive, got {t:?}")));
+            return Err(LimitsError::Torque(t));
         }
         Ok(())
     }
@@ -82,6 +82,32 @@ impl CommandLimits {
         match self.torque {
             Some(t) => tau.clamp(-t[k], t[k]),
             None => tau,
+        }
+    }
+}
+
+/// Why [`CommandLimits::validate`] refuses limits: the field (by its key in
+/// a scenario file, see [`LimitsError::field`]) and the reason.
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+pub enum LimitsError {
+    /// `max_tilt_deg` outside (0, 90).
+    #[error("must be in (0, 90), got {0}")]
+    MaxTilt(f64),
+    /// `thrust = [min, max]` with min not below max (or not finite).
+    #[error("needs min < max, got [{0}, {1}]")]
+    Thrust(f64, f64),
+    /// A `torque` limit that is not positive and finite.
+    #[error("limits must be positive, got {0:?}")]
+    Torque([f64; 3]),
+}
+
+impl LimitsError {
+    /// Key of the refused limit in a `limits` table.
+    pub fn field(&self) -> &'static str {
+        match self {
+            LimitsError::MaxTilt(_) => "max_tilt_deg",
+            LimitsError::Thrust(..) => "thrust",
+            LimitsError::Torque(_) => "torque",
         }
     }
 }

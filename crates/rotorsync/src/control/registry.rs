@@ -144,7 +144,7 @@ impl ControllerSpec {
 /// Checks command limits, naming `prefix.limits.<field>`.
 pub(crate) fn check_limits(l: &CommandLimits, prefix: &str) -> Result<(), ScenarioError> {
     l.validate()
-        .map_err(|(f, r)| ScenarioError::field(format!("{prefix}.limits.{f}"), r))
+        .map_err(|e| ScenarioError::field(format!("{prefix}.limits.{}", e.field()), e.to_string()))
 }
 
 /// Maps a controller-parameter error to the field it names in the file.

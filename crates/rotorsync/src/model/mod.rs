@@ -80,8 +80,8 @@ impl Vehicle {
         (self.m * self.g / (4.0 * self.b)).sqrt()
     }
 
-    /// Checks physical sense; returns `(field, reason)` of the first problem.
-    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+    /// Checks physical sense; the first problem found, naming its field.
+    pub fn validate(&self) -> Result<(), VehicleError> {
         let positive = [
             ("m", self.m),
             ("g", self.g),
@@ -92,38 +92,100 @@ impl Vehicle {
             ("d", self.d),
             ("l", self.l),
         ];
-        for (name, v) in positive {
-            if !(v.is_finite() && v > 0.0) {
-                return Err((name, format!("must be a positive finite number, got {v}")));
+        for (field, value) in positive {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(VehicleError::NotPositive { field, value });
             }
         }
         if !(self.jp.is_finite() && self.jp >= 0.0) {
-            return Err(("Jp", format!("must be >= 0, got {}", self.jp)));
+            return Err(VehicleError::Negative {
+                field: "Jp",
+                value: self.jp,
+            });
         }
-        if let Some(w) = self.omega_min
-            && !(w.is_finite() && w >= 0.0)
+        if let Some(value) = self.omega_min
+            && !(value.is_finite() && value >= 0.0)
         {
-            return Err(("omega_min", format!("must be >= 0, got {w}")));
+            return Err(VehicleError::Negative {
+                field: "omega_min",
+                value,
+            });
         }
-        if let Some(w) = self.omega_max
-            && !(w.is_finite() && w > 0.0)
+        if let Some(value) = self.omega_max
+            && !(value.is_finite() && value > 0.0)
         {
-            return Err(("omega_max", format!("must be > 0, got {w}")));
+            return Err(VehicleError::NotAboveZero {
+                field: "omega_max",
+                value,
+            });
         }
-        if let (Some(lo), Some(hi)) = (self.omega_min, self.omega_max)
-            && lo >= hi
+        if let (Some(omega_min), Some(omega_max)) = (self.omega_min, self.omega_max)
+            && omega_min >= omega_max
         {
-            return Err((
-                "omega_max",
-                format!("must exceed omega_min ({lo}), got {hi}"),
-            ));
+            return Err(VehicleError::RotorRange {
+                omega_min,
+                omega_max,
+            });
         }
-        if let Some(tau) = self.motor_tau
-            && !(tau.is_finite() && tau > 0.0)
+        if let Some(value) = self.motor_tau
+            && !(value.is_finite() && value > 0.0)
         {
-            return Err(("motor_tau", format!("must be > 0, got {tau}")));
+            return Err(VehicleError::NotAboveZero {
+                field: "motor_tau",
+                value,
+            });
         }
         Ok(())
+    }
+}
+
+/// Why [`Vehicle::validate`] refuses a vehicle: the field (by its key in a
+/// scenario file, see [`VehicleError::field`]) and the reason.
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+pub enum VehicleError {
+    /// A parameter that must be positive and finite (m, g, inertias, b, d, l).
+    #[error("must be a positive finite number, got {value}")]
+    NotPositive {
+        /// Key of the parameter.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+    },
+    /// A parameter that must be finite and `>= 0` (`Jp`, `omega_min`).
+    #[error("must be >= 0, got {value}")]
+    Negative {
+        /// Key of the parameter.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+    },
+    /// An optional parameter that must be finite and `> 0` (`omega_max`, `motor_tau`).
+    #[error("must be > 0, got {value}")]
+    NotAboveZero {
+        /// Key of the parameter.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+    },
+    /// `omega_max` not above `omega_min`.
+    #[error("must exceed omega_min ({omega_min}), got {omega_max}")]
+    RotorRange {
+        /// Lower rotor-speed limit [rad/s].
+        omega_min: f64,
+        /// Upper rotor-speed limit [rad/s].
+        omega_max: f64,
+    },
+}
+
+impl VehicleError {
+    /// Key of the refused parameter, as written in a scenario file (`m`, `Ixx`, `omega_max`, …).
+    pub fn field(&self) -> &'static str {
+        match self {
+            VehicleError::NotPositive { field, .. }
+            | VehicleError::Negative { field, .. }
+            | VehicleError::NotAboveZero { field, .. } => field,
+            VehicleError::RotorRange { .. } => "omega_max",
+        }
     }
 }
 
@@ -375,12 +437,12 @@ mod tests {
             m: -1.0,
             ..Vehicle::paper()
         };
-        assert_eq!(v.validate().unwrap_err().0, "m");
+        assert_eq!(v.validate().unwrap_err().field(), "m");
         let v = Vehicle {
             omega_min: Some(500.0),
             omega_max: Some(100.0),
             ..Vehicle::paper()
         };
-        assert_eq!(v.validate().unwrap_err().0, "omega_max");
+        assert_eq!(v.validate().unwrap_err().field(), "omega_max");
     }
 }

@@ -263,7 +263,7 @@ impl Scenario {
         apply_vehicle(&mut base_vehicle, &f.vehicle);
         base_vehicle
             .validate()
-            .map_err(|(k, r)| ScenarioError::field(format!("vehicle.{k}"), r))?;
+            .map_err(|e| ScenarioError::field(format!("vehicle.{}", e.field()), e.to_string()))?;
 
         let shared_gains: ConsensusGains =
             with_defaults(&ConsensusGains::paper(), f.consensus.as_ref(), "consensus")?;
@@ -293,9 +293,9 @@ impl Scenario {
             ids.push(a.id.clone());
             let mut vehicle = base_vehicle.clone();
             apply_vehicle(&mut vehicle, &a.vehicle);
-            vehicle
-                .validate()
-                .map_err(|(k, r)| ScenarioError::field(format!("{p}.vehicle.{k}"), r))?;
+            vehicle.validate().map_err(|e| {
+                ScenarioError::field(format!("{p}.vehicle.{}", e.field()), e.to_string())
+            })?;
 
             let mut initial = [0.0; 12];
             for (k, v) in &a.initial {
