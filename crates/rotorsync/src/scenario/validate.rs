@@ -2,9 +2,8 @@
 
 use super::schema::{self, Role, ScenarioFile};
 use super::{ScenarioError, from_value, with_defaults};
-use crate::control::ConsensusGains;
-use crate::control::ParseContext;
 use crate::control::registry::check_gains;
+use crate::control::{ConsensusGains, ParseContext};
 use crate::formation::{FormationFrame, FormationLaw, Offsets};
 use crate::graph::Digraph;
 use crate::integrate::{Dopri5Settings, IntegratorKind};
@@ -12,6 +11,7 @@ use crate::metrics::MetricsSettings;
 use crate::model::wind::{Disturbance, WindShape};
 use crate::model::{STATE_NAMES, Vehicle};
 use crate::signal::Formula;
+use std::collections::HashMap;
 
 /// Time base, integrator and divergence bounds.
 #[derive(Clone, Debug, PartialEq)]
@@ -139,48 +139,44 @@ fn apply_vehicle(v: &mut Vehicle, o: &schema::VehicleOverrides) {
     }
 }
 
-fn build_graph(
-    edges: &Option<Vec<schema::EdgeSection>>,
-    adjacency: &Option<Vec<Vec<f64>>>,
-    ids: &[String],
-    field: &str,
-) -> Result<Digraph, ScenarioError> {
-    match (edges, adjacency) {
-        (Some(_), Some(_)) => Err(ScenarioError::field(
-            field,
-            "give either `edges` or `adjacency`, not both",
-        )),
-        (None, None) => Err(ScenarioError::field(field, "needs `edges` or `adjacency`")),
-        (None, Some(rows)) => {
-            if rows.len() != ids.len() {
-                return Err(ScenarioError::field(
-                    format!("{field}.adjacency"),
-                    format!(
-                        "must be {n}×{n} for {n} agents, got {} rows",
-                        rows.len(),
-                        n = ids.len()
-                    ),
-                ));
+/// Agent ids → position in file order, filled once while the agents are
+/// read (which is also where a duplicate is found); graph edges, the graph
+/// schedule and disturbances look ids up here in O(1).
+struct AgentIds<'f>(HashMap<&'f str, usize>);
+
+impl<'f> AgentIds<'f> {
+    /// Adds `id` at position `i`; false if it is already there.
+    fn insert(&mut self, id: &'f str, i: usize) -> bool {
+        match self.0.entry(id) {
+            std::collections::hash_map::Entry::Occupied(_) => false,
+            std::collections::hash_map::Entry::Vacant(slot) => {
+                slot.insert(i);
+                true
             }
-            Digraph::from_adjacency(rows)
-                .map_err(|e| ScenarioError::field(format!("{field}.adjacency"), e.to_string()))
-        }
-        (Some(list), None) => {
-            let find = |id: &str, f: String| {
-                ids.iter()
-                    .position(|x| x == id)
-                    .ok_or_else(|| ScenarioError::field(f, format!("unknown agent `{id}`")))
-            };
-            let mut triples = Vec::with_capacity(list.len());
-            for (k, e) in list.iter().enumerate() {
-                let from = find(&e.from, format!("{field}.edges[{k}].from"))?;
-                let to = find(&e.to, format!("{field}.edges[{k}].to"))?;
-                triples.push((from, to, e.weight.unwrap_or(1.0)));
-            }
-            Digraph::from_edges(ids.len(), &triples)
-                .map_err(|e| ScenarioError::field(format!("{field}.edges"), e.to_string()))
         }
     }
+
+    /// Position of `id`.
+    fn get(&self, id: &str) -> Option<usize> {
+        self.0.get(id).copied()
+    }
+
+    /// Number of agents.
+    fn len(&self) -> usize {
+        self.0.len()
+    }
+}
+
+/// What every agent's validation takes from the rest of the file.
+struct AgentContext {
+    /// The file's `[vehicle]` over Table 2.
+    vehicle: Vehicle,
+    /// The file's `[consensus]` over Table 7.
+    gains: ConsensusGains,
+    /// Divergence bound on |θ| [rad] (initial pitch is checked against it).
+    max_tilt: f64,
+    /// Control period [s].
+    dtc: f64,
 }
 
 impl Scenario {
@@ -203,333 +199,12 @@ impl Scenario {
     }
 
     fn from_file(f: ScenarioFile, default_name: &str) -> Result<Scenario, ScenarioError> {
-        // [sim]
-        let dt = positive("sim.dt", f.sim.dt)?;
-        if !(f.sim.t_final.is_finite() && f.sim.t_final >= dt) {
-            return Err(ScenarioError::field(
-                "sim.t_final",
-                format!("must be at least dt = {dt}, got {}", f.sim.t_final),
-            ));
-        }
-        let steps = ((f.sim.t_final / dt) - 1e-9).ceil() as usize;
-        let control_every = match f.sim.control_period {
-            Some(p) => steps_of("sim.control_period", positive("sim.control_period", p)?, dt)?,
-            None => 1,
-        };
-        let record_every = match f.sim.record_every {
-            Some(p) => ((positive("sim.record_every", p)? / dt).round() as usize).max(1),
-            None => ((0.01 / dt).round() as usize).max(1),
-        };
-        let mut dopri = Dopri5Settings::default();
-        if let Some(r) = f.sim.rtol {
-            dopri.rtol = positive("sim.rtol", r)?;
-        }
-        if let Some(a) = f.sim.atol {
-            dopri.atol = positive("sim.atol", a)?;
-        }
-        let b = &f.sim.bounds;
-        let max_tilt_deg = b.max_tilt_deg.unwrap_or(89.0);
-        if !(max_tilt_deg > 0.0 && max_tilt_deg < 90.0) {
-            return Err(ScenarioError::field(
-                "sim.bounds.max_tilt_deg",
-                format!("must be in (0, 90), got {max_tilt_deg}"),
-            ));
-        }
-        let bounds = Bounds {
-            max_position: positive("sim.bounds.max_position", b.max_position.unwrap_or(1e5))?,
-            max_speed: positive("sim.bounds.max_speed", b.max_speed.unwrap_or(1e3))?,
-            max_rate: positive("sim.bounds.max_rate", b.max_rate.unwrap_or(1e4))?,
-            max_tilt: max_tilt_deg.to_radians(),
-        };
-        let sim = SimSettings {
-            dt,
-            t_final: f.sim.t_final,
-            steps,
-            control_every,
-            record_every,
-            integrator: f.sim.integrator,
-            dopri,
-            bounds,
-        };
-
-        // Agents.
-        if f.agents.is_empty() {
-            return Err(ScenarioError::field(
-                "agents",
-                "no agents: add at least one [[agents]] table",
-            ));
-        }
-        let mut base_vehicle = Vehicle::paper();
-        apply_vehicle(&mut base_vehicle, &f.vehicle);
-        base_vehicle
-            .validate()
-            .map_err(|e| ScenarioError::field(format!("vehicle.{}", e.field()), e.to_string()))?;
-
-        let shared_gains: ConsensusGains =
-            with_defaults(&ConsensusGains::paper(), f.consensus.as_ref(), "consensus")?;
-        check_gains(&shared_gains, "consensus")?;
-        let dtc = dt * control_every as f64;
-
-        let mut ids: Vec<String> = Vec::new();
-        let mut agents = Vec::with_capacity(f.agents.len());
-        let mut leader = None;
-        for (i, a) in f.agents.iter().enumerate() {
-            let p = format!("agents[{i}]");
-            if a.id.is_empty() || a.id.contains(['.', ',', ' ', '"']) {
-                return Err(ScenarioError::field(
-                    format!("{p}.id"),
-                    format!(
-                        "`{}` is not a usable id (non-empty, no '.', ',', spaces or quotes)",
-                        a.id
-                    ),
-                ));
-            }
-            if ids.contains(&a.id) {
-                return Err(ScenarioError::field(
-                    format!("{p}.id"),
-                    format!("agent id `{}` is used twice", a.id),
-                ));
-            }
-            ids.push(a.id.clone());
-            let mut vehicle = base_vehicle.clone();
-            apply_vehicle(&mut vehicle, &a.vehicle);
-            vehicle.validate().map_err(|e| {
-                ScenarioError::field(format!("{p}.vehicle.{}", e.field()), e.to_string())
-            })?;
-
-            let mut initial = [0.0; 12];
-            for (k, v) in &a.initial {
-                let f = format!("{p}.initial.{k}");
-                if !v.is_finite() {
-                    return Err(ScenarioError::field(f, "must be finite"));
-                }
-                if k == "altitude" {
-                    if a.initial.contains_key("z") {
-                        return Err(ScenarioError::field(
-                            f,
-                            "give either `z` or `altitude`, not both",
-                        ));
-                    }
-                    initial[2] = -v;
-                } else if let Some(idx) = STATE_NAMES.iter().position(|n| n == k) {
-                    initial[idx] = *v;
-                } else {
-                    return Err(ScenarioError::field(
-                        f,
-                        format!(
-                            "unknown state `{k}`, expected one of altitude, {}",
-                            STATE_NAMES.join(", ")
-                        ),
-                    ));
-                }
-            }
-            if initial[4].abs() >= bounds.max_tilt {
-                return Err(ScenarioError::field(
-                    format!("{p}.initial.theta"),
-                    "pitch at or beyond the gimbal-lock bound",
-                ));
-            }
-
-            let cp = format!("{p}.controller");
-            let controller = match &a.controller {
-                None => ControllerSpec::None,
-                Some(t) => ControllerSpec::from_table(
-                    t.clone(),
-                    &ParseContext {
-                        field: &cp,
-                        dt: dtc,
-                        consensus: &shared_gains,
-                    },
-                )?,
-            };
-            // A controller that reads the team (default role follower)
-            // and the follower role go together.
-            let default_role = controller.default_role();
-            let role = match a.role {
-                Some(Role::Follower) if default_role != Role::Follower => {
-                    return Err(ScenarioError::field(
-                        format!("{p}.role"),
-                        "a follower needs controller kind = \"follower\"",
-                    ));
-                }
-                Some(Role::Leader | Role::Solo) if default_role == Role::Follower => {
-                    return Err(ScenarioError::field(
-                        format!("{p}.role"),
-                        "controller kind = \"follower\" needs role = \"follower\"",
-                    ));
-                }
-                Some(r) => r,
-                None => default_role,
-            };
-            if role == Role::Leader {
-                if let Some(l) = leader {
-                    return Err(ScenarioError::field(
-                        format!("{p}.role"),
-                        format!("a second leader: `{}` is already the leader", ids[l]),
-                    ));
-                }
-                leader = Some(i);
-            }
-            let mut offsets = Offsets::default();
-            if let Some(o) = &a.formation {
-                let set = |slot: &mut Formula, v: &Option<Formula>| {
-                    if let Some(v) = v {
-                        *slot = v.clone();
-                    }
-                };
-                set(&mut offsets.x, &o.x);
-                set(&mut offsets.y, &o.y);
-                set(&mut offsets.altitude, &o.altitude);
-                set(&mut offsets.psi, &o.psi);
-            }
-            agents.push(AgentSpec {
-                id: a.id.clone(),
-                role,
-                vehicle,
-                initial,
-                controller,
-                offsets,
-                disturbances: Vec::new(),
-            });
-        }
-
-        // Disturbances.
-        for (k, d) in f.disturbances.iter().enumerate() {
-            let p = format!("disturbances[{k}]");
-            let Some(i) = ids.iter().position(|x| *x == d.agent) else {
-                return Err(ScenarioError::field(
-                    format!("{p}.agent"),
-                    format!("no agent with id `{}`", d.agent),
-                ));
-            };
-            if !d.start.is_finite() {
-                return Err(ScenarioError::field(format!("{p}.start"), "must be finite"));
-            }
-            if !d.amplitude.is_finite() {
-                return Err(ScenarioError::field(
-                    format!("{p}.amplitude"),
-                    "must be finite",
-                ));
-            }
-            let width = match (d.shape, d.width) {
-                (WindShape::Pulse, None) => {
-                    return Err(ScenarioError::field(
-                        format!("{p}.width"),
-                        "a pulse needs a width",
-                    ));
-                }
-                (WindShape::Pulse, Some(w)) => positive(&format!("{p}.width"), w)?,
-                (WindShape::Step, Some(_)) => {
-                    return Err(ScenarioError::field(
-                        format!("{p}.width"),
-                        "a step has no width",
-                    ));
-                }
-                (WindShape::Step, None) => 0.0,
-            };
-            agents[i].disturbances.push(Disturbance {
-                quantity: d.quantity,
-                shape: d.shape,
-                start: d.start,
-                width,
-                amplitude: d.amplitude,
-            });
-        }
-
-        // Graph.
-        let has_followers = agents.iter().any(|a| a.role == Role::Follower);
-        let mut graphs = Vec::new();
-        if let Some(g) = &f.graph {
-            graphs.push((0.0, build_graph(&g.edges, &g.adjacency, &ids, "graph")?));
-            let mut last_t = 0.0;
-            for (k, s) in g.schedule.iter().enumerate() {
-                let p = format!("graph.schedule[{k}]");
-                if !(s.t.is_finite() && s.t > last_t) {
-                    return Err(ScenarioError::field(
-                        format!("{p}.t"),
-                        format!(
-                            "switch times must increase from 0, got {} after {last_t}",
-                            s.t
-                        ),
-                    ));
-                }
-                last_t = s.t;
-                graphs.push((s.t, build_graph(&s.edges, &s.adjacency, &ids, &p)?));
-            }
-        } else if has_followers {
-            return Err(ScenarioError::field(
-                "graph",
-                "followers need a communication graph: add [graph] with edges",
-            ));
-        }
-        if has_followers {
-            for (k, (t, g)) in graphs.iter().enumerate() {
-                let field = if k == 0 {
-                    "graph".to_string()
-                } else {
-                    format!("graph.schedule[{}]", k - 1)
-                };
-                match leader {
-                    Some(l) => {
-                        let missing = g.unreachable_from(l);
-                        let missing: Vec<&str> = missing
-                            .iter()
-                            .filter(|&&i| agents[i].role == Role::Follower)
-                            .map(|&i| ids[i].as_str())
-                            .collect();
-                        if !missing.is_empty() {
-                            return Err(ScenarioError::field(
-                                field,
-                                format!(
-                                    "no directed spanning tree from the leader `{}` at t = {t}: follower(s) {} receive nothing from it",
-                                    ids[l],
-                                    missing.join(", ")
-                                ),
-                            ));
-                        }
-                    }
-                    None => {
-                        if g.spanning_tree_roots().is_empty() {
-                            return Err(ScenarioError::field(
-                                field,
-                                format!(
-                                    "leaderless graph at t = {t} has no directed spanning tree: consensus is impossible"
-                                ),
-                            ));
-                        }
-                    }
-                }
-            }
-        }
-
-        let form = f.formation.clone().unwrap_or_default();
-        let ms = f.metrics.clone().unwrap_or_default();
-        let team = agents.iter().filter(|a| a.role != Role::Solo).count();
-        let team = if team < 2 { agents.len() } else { team };
-        if let Some(w) = &ms.opi {
-            w.validate(team * (team - 1) / 2)
-                .map_err(|e| ScenarioError::field("metrics.opi", e.to_string()))?;
-        }
-        if let Some(s) = ms.settle_time
-            && !(s.is_finite() && s >= 0.0)
-        {
-            return Err(ScenarioError::field(
-                "metrics.settle_time",
-                format!("must be >= 0, got {s}"),
-            ));
-        }
-        let metrics = MetricsSettings {
-            consensus_fraction: positive(
-                "metrics.consensus_fraction",
-                ms.consensus_fraction.unwrap_or(0.05),
-            )?,
-            consensus_floor: positive(
-                "metrics.consensus_floor",
-                ms.consensus_floor.unwrap_or(1e-3),
-            )?,
-            settle_time: ms.settle_time.unwrap_or(0.2 * sim.t_final),
-            opi: ms.opi.unwrap_or_default(),
-        };
+        let sim = sim_settings(&f.sim)?;
+        let (mut agents, ids, leader) = agents(&f.agents, &f.vehicle, f.consensus.as_ref(), &sim)?;
+        disturbances(&f.disturbances, &ids, &mut agents)?;
+        let graphs = graphs(f.graph.as_ref(), &ids, &agents, leader)?;
+        let (formation_frame, formation_law) = formation(f.formation.as_ref());
+        let metrics = metrics(f.metrics.as_ref(), &agents, sim.t_final)?;
         Ok(Scenario {
             name: f.name.unwrap_or_else(|| default_name.to_string()),
             description: f.description.unwrap_or_default(),
@@ -537,9 +212,510 @@ impl Scenario {
             agents,
             graphs,
             leader,
-            formation_frame: form.frame.unwrap_or_default(),
-            formation_law: form.law.unwrap_or_default(),
+            formation_frame,
+            formation_law,
             metrics,
         })
     }
+}
+
+/// `[sim]`: time base, control and trace periods, integrator, bounds.
+fn sim_settings(s: &schema::SimSection) -> Result<SimSettings, ScenarioError> {
+    let dt = positive("sim.dt", s.dt)?;
+    if !(s.t_final.is_finite() && s.t_final >= dt) {
+        return Err(ScenarioError::field(
+            "sim.t_final",
+            format!("must be at least dt = {dt}, got {}", s.t_final),
+        ));
+    }
+    let steps = ((s.t_final / dt) - 1e-9).ceil() as usize;
+    let control_every = match s.control_period {
+        Some(p) => steps_of("sim.control_period", positive("sim.control_period", p)?, dt)?,
+        None => 1,
+    };
+    let record_every = match s.record_every {
+        Some(p) => ((positive("sim.record_every", p)? / dt).round() as usize).max(1),
+        None => ((0.01 / dt).round() as usize).max(1),
+    };
+    Ok(SimSettings {
+        dt,
+        t_final: s.t_final,
+        steps,
+        control_every,
+        record_every,
+        integrator: s.integrator,
+        dopri: dopri_settings(s)?,
+        bounds: bounds(&s.bounds)?,
+    })
+}
+
+/// `sim.rtol`, `sim.atol` over the Dormand–Prince defaults.
+fn dopri_settings(s: &schema::SimSection) -> Result<Dopri5Settings, ScenarioError> {
+    let mut dopri = Dopri5Settings::default();
+    if let Some(r) = s.rtol {
+        dopri.rtol = positive("sim.rtol", r)?;
+    }
+    if let Some(a) = s.atol {
+        dopri.atol = positive("sim.atol", a)?;
+    }
+    Ok(dopri)
+}
+
+/// `[sim.bounds]`.
+fn bounds(b: &schema::BoundsSection) -> Result<Bounds, ScenarioError> {
+    let max_tilt_deg = b.max_tilt_deg.unwrap_or(89.0);
+    if !(max_tilt_deg > 0.0 && max_tilt_deg < 90.0) {
+        return Err(ScenarioError::field(
+            "sim.bounds.max_tilt_deg",
+            format!("must be in (0, 90), got {max_tilt_deg}"),
+        ));
+    }
+    Ok(Bounds {
+        max_position: positive("sim.bounds.max_position", b.max_position.unwrap_or(1e5))?,
+        max_speed: positive("sim.bounds.max_speed", b.max_speed.unwrap_or(1e3))?,
+        max_rate: positive("sim.bounds.max_rate", b.max_rate.unwrap_or(1e4))?,
+        max_tilt: max_tilt_deg.to_radians(),
+    })
+}
+
+/// `base` with the overrides of a `vehicle` table at `prefix`, checked.
+fn vehicle(
+    base: &Vehicle,
+    o: &schema::VehicleOverrides,
+    prefix: &str,
+) -> Result<Vehicle, ScenarioError> {
+    let mut v = base.clone();
+    apply_vehicle(&mut v, o);
+    v.validate()
+        .map_err(|e| ScenarioError::field(format!("{prefix}.{}", e.field()), e.to_string()))?;
+    Ok(v)
+}
+
+/// `[consensus]` over Table 7, checked.
+fn consensus_gains(table: Option<&toml::Table>) -> Result<ConsensusGains, ScenarioError> {
+    let gains: ConsensusGains = with_defaults(&ConsensusGains::paper(), table, "consensus")?;
+    check_gains(&gains, "consensus")?;
+    Ok(gains)
+}
+
+/// `[[agents]]` in file order, with the id index and the leader's position.
+/// The file's `[vehicle]` and `[consensus]` are read here, after the check
+/// that there is an agent at all.
+fn agents<'f>(
+    list: &'f [schema::AgentSection],
+    file_vehicle: &schema::VehicleOverrides,
+    consensus: Option<&toml::Table>,
+    sim: &SimSettings,
+) -> Result<(Vec<AgentSpec>, AgentIds<'f>, Option<usize>), ScenarioError> {
+    if list.is_empty() {
+        return Err(ScenarioError::field(
+            "agents",
+            "no agents: add at least one [[agents]] table",
+        ));
+    }
+    let ctx = AgentContext {
+        vehicle: vehicle(&Vehicle::paper(), file_vehicle, "vehicle")?,
+        gains: consensus_gains(consensus)?,
+        max_tilt: sim.bounds.max_tilt,
+        dtc: sim.dt * sim.control_every as f64,
+    };
+    let mut ids = AgentIds(HashMap::with_capacity(list.len()));
+    let mut agents: Vec<AgentSpec> = Vec::with_capacity(list.len());
+    let mut leader: Option<usize> = None;
+    for (i, a) in list.iter().enumerate() {
+        let p = format!("agents[{i}]");
+        agent_id(&a.id, i, &p, &mut ids)?;
+        let spec = agent(a, &p, &ctx)?;
+        if spec.role == Role::Leader {
+            if let Some(l) = leader {
+                return Err(ScenarioError::field(
+                    format!("{p}.role"),
+                    format!("a second leader: `{}` is already the leader", agents[l].id),
+                ));
+            }
+            leader = Some(i);
+        }
+        agents.push(spec);
+    }
+    Ok((agents, ids, leader))
+}
+
+/// An agent's `id`: usable in trace columns and paths, and not used before.
+fn agent_id<'f>(
+    id: &'f str,
+    i: usize,
+    p: &str,
+    ids: &mut AgentIds<'f>,
+) -> Result<(), ScenarioError> {
+    if id.is_empty() || id.contains(['.', ',', ' ', '"']) {
+        return Err(ScenarioError::field(
+            format!("{p}.id"),
+            format!("`{id}` is not a usable id (non-empty, no '.', ',', spaces or quotes)"),
+        ));
+    }
+    if !ids.insert(id, i) {
+        return Err(ScenarioError::field(
+            format!("{p}.id"),
+            format!("agent id `{id}` is used twice"),
+        ));
+    }
+    Ok(())
+}
+
+/// One `[[agents]]` table at path `p` (its id already checked).
+fn agent(
+    a: &schema::AgentSection,
+    p: &str,
+    ctx: &AgentContext,
+) -> Result<AgentSpec, ScenarioError> {
+    let vehicle = vehicle(&ctx.vehicle, &a.vehicle, &format!("{p}.vehicle"))?;
+    let initial = initial_state(&a.initial, p, ctx.max_tilt)?;
+    let controller = controller_spec(&a.controller, &format!("{p}.controller"), ctx)?;
+    let role = role(a.role, &controller, p)?;
+    Ok(AgentSpec {
+        id: a.id.clone(),
+        role,
+        vehicle,
+        initial,
+        controller,
+        offsets: offsets(a.formation.as_ref()),
+        disturbances: Vec::new(),
+    })
+}
+
+/// An agent's `initial` table: the 12 states, `altitude` setting z = −altitude.
+fn initial_state(
+    initial: &std::collections::BTreeMap<String, f64>,
+    p: &str,
+    max_tilt: f64,
+) -> Result<[f64; 12], ScenarioError> {
+    let mut state = [0.0; 12];
+    for (k, v) in initial {
+        let f = format!("{p}.initial.{k}");
+        if !v.is_finite() {
+            return Err(ScenarioError::field(f, "must be finite"));
+        }
+        if k == "altitude" {
+            if initial.contains_key("z") {
+                return Err(ScenarioError::field(
+                    f,
+                    "give either `z` or `altitude`, not both",
+                ));
+            }
+            state[2] = -v;
+        } else if let Some(idx) = STATE_NAMES.iter().position(|n| n == k) {
+            state[idx] = *v;
+        } else {
+            return Err(ScenarioError::field(
+                f,
+                format!(
+                    "unknown state `{k}`, expected one of altitude, {}",
+                    STATE_NAMES.join(", ")
+                ),
+            ));
+        }
+    }
+    if state[4].abs() >= max_tilt {
+        return Err(ScenarioError::field(
+            format!("{p}.initial.theta"),
+            "pitch at or beyond the gimbal-lock bound",
+        ));
+    }
+    Ok(state)
+}
+
+/// The agent's controller from its `controller` table (`cp` is the table's
+/// path), parsed by the controller registry.
+fn controller_spec(
+    table: &Option<toml::Table>,
+    cp: &str,
+    ctx: &AgentContext,
+) -> Result<ControllerSpec, ScenarioError> {
+    Ok(match table {
+        None => ControllerSpec::None,
+        Some(t) => ControllerSpec::from_table(
+            t.clone(),
+            &ParseContext {
+                field: cp,
+                dt: ctx.dtc,
+                consensus: &ctx.gains,
+            },
+        )?,
+    })
+}
+
+/// An agent's role: as given (checked against the controller) or the
+/// controller's default. A controller that reads the team (default role
+/// follower) and the follower role go together.
+fn role(given: Option<Role>, controller: &ControllerSpec, p: &str) -> Result<Role, ScenarioError> {
+    let default_role = controller.default_role();
+    Ok(match given {
+        Some(Role::Follower) if default_role != Role::Follower => {
+            return Err(ScenarioError::field(
+                format!("{p}.role"),
+                "a follower needs controller kind = \"follower\"",
+            ));
+        }
+        Some(Role::Leader | Role::Solo) if default_role == Role::Follower => {
+            return Err(ScenarioError::field(
+                format!("{p}.role"),
+                "controller kind = \"follower\" needs role = \"follower\"",
+            ));
+        }
+        Some(r) => r,
+        None => default_role,
+    })
+}
+
+/// An agent's `formation` offsets; absent ones are 0.
+fn offsets(o: Option<&schema::OffsetSection>) -> Offsets {
+    let mut offsets = Offsets::default();
+    if let Some(o) = o {
+        let set = |slot: &mut Formula, v: &Option<Formula>| {
+            if let Some(v) = v {
+                *slot = v.clone();
+            }
+        };
+        set(&mut offsets.x, &o.x);
+        set(&mut offsets.y, &o.y);
+        set(&mut offsets.altitude, &o.altitude);
+        set(&mut offsets.psi, &o.psi);
+    }
+    offsets
+}
+
+/// `[[disturbances]]`, each added to its agent.
+fn disturbances(
+    list: &[schema::DisturbanceSection],
+    ids: &AgentIds,
+    agents: &mut [AgentSpec],
+) -> Result<(), ScenarioError> {
+    for (k, d) in list.iter().enumerate() {
+        let p = format!("disturbances[{k}]");
+        let Some(i) = ids.get(&d.agent) else {
+            return Err(ScenarioError::field(
+                format!("{p}.agent"),
+                format!("no agent with id `{}`", d.agent),
+            ));
+        };
+        agents[i].disturbances.push(disturbance(d, &p)?);
+    }
+    Ok(())
+}
+
+/// One disturbance at path `p` (its agent already found).
+fn disturbance(d: &schema::DisturbanceSection, p: &str) -> Result<Disturbance, ScenarioError> {
+    if !d.start.is_finite() {
+        return Err(ScenarioError::field(format!("{p}.start"), "must be finite"));
+    }
+    if !d.amplitude.is_finite() {
+        return Err(ScenarioError::field(
+            format!("{p}.amplitude"),
+            "must be finite",
+        ));
+    }
+    let width = match (d.shape, d.width) {
+        (WindShape::Pulse, None) => {
+            return Err(ScenarioError::field(
+                format!("{p}.width"),
+                "a pulse needs a width",
+            ));
+        }
+        (WindShape::Pulse, Some(w)) => positive(&format!("{p}.width"), w)?,
+        (WindShape::Step, Some(_)) => {
+            return Err(ScenarioError::field(
+                format!("{p}.width"),
+                "a step has no width",
+            ));
+        }
+        (WindShape::Step, None) => 0.0,
+    };
+    Ok(Disturbance {
+        quantity: d.quantity,
+        shape: d.shape,
+        start: d.start,
+        width,
+        amplitude: d.amplitude,
+    })
+}
+
+/// `[graph]` and `[[graph.schedule]]`: the graphs with the time each takes
+/// over, required and checked for a spanning tree when there are followers.
+fn graphs(
+    g: Option<&schema::GraphSection>,
+    ids: &AgentIds,
+    agents: &[AgentSpec],
+    leader: Option<usize>,
+) -> Result<Vec<(f64, Digraph)>, ScenarioError> {
+    let has_followers = agents.iter().any(|a| a.role == Role::Follower);
+    let graphs = match g {
+        Some(g) => graph_schedule(g, ids)?,
+        None if has_followers => {
+            return Err(ScenarioError::field(
+                "graph",
+                "followers need a communication graph: add [graph] with edges",
+            ));
+        }
+        None => Vec::new(),
+    };
+    if has_followers {
+        for (k, (t, g)) in graphs.iter().enumerate() {
+            let field = if k == 0 {
+                "graph".to_string()
+            } else {
+                format!("graph.schedule[{}]", k - 1)
+            };
+            spanning_tree(g, *t, &field, agents, leader)?;
+        }
+    }
+    Ok(graphs)
+}
+
+/// The graph from t = 0 and each scheduled one, switch times increasing.
+fn graph_schedule(
+    g: &schema::GraphSection,
+    ids: &AgentIds,
+) -> Result<Vec<(f64, Digraph)>, ScenarioError> {
+    let mut graphs = Vec::with_capacity(1 + g.schedule.len());
+    graphs.push((0.0, build_graph(&g.edges, &g.adjacency, ids, "graph")?));
+    let mut last_t = 0.0;
+    for (k, s) in g.schedule.iter().enumerate() {
+        let p = format!("graph.schedule[{k}]");
+        if !(s.t.is_finite() && s.t > last_t) {
+            return Err(ScenarioError::field(
+                format!("{p}.t"),
+                format!(
+                    "switch times must increase from 0, got {} after {last_t}",
+                    s.t
+                ),
+            ));
+        }
+        last_t = s.t;
+        graphs.push((s.t, build_graph(&s.edges, &s.adjacency, ids, &p)?));
+    }
+    Ok(graphs)
+}
+
+/// One graph at path `field`: exactly one of `edges` and `adjacency`.
+fn build_graph(
+    edges: &Option<Vec<schema::EdgeSection>>,
+    adjacency: &Option<Vec<Vec<f64>>>,
+    ids: &AgentIds,
+    field: &str,
+) -> Result<Digraph, ScenarioError> {
+    let n = ids.len();
+    match (edges, adjacency) {
+        (Some(_), Some(_)) => Err(ScenarioError::field(
+            field,
+            "give either `edges` or `adjacency`, not both",
+        )),
+        (None, None) => Err(ScenarioError::field(field, "needs `edges` or `adjacency`")),
+        (None, Some(rows)) => {
+            if rows.len() != n {
+                return Err(ScenarioError::field(
+                    format!("{field}.adjacency"),
+                    format!("must be {n}×{n} for {n} agents, got {} rows", rows.len()),
+                ));
+            }
+            Digraph::from_adjacency(rows)
+                .map_err(|e| ScenarioError::field(format!("{field}.adjacency"), e.to_string()))
+        }
+        (Some(list), None) => {
+            let find = |id: &str, f: String| {
+                ids.get(id)
+                    .ok_or_else(|| ScenarioError::field(f, format!("unknown agent `{id}`")))
+            };
+            let mut triples = Vec::with_capacity(list.len());
+            for (k, e) in list.iter().enumerate() {
+                let from = find(&e.from, format!("{field}.edges[{k}].from"))?;
+                let to = find(&e.to, format!("{field}.edges[{k}].to"))?;
+                triples.push((from, to, e.weight.unwrap_or(1.0)));
+            }
+            Digraph::from_edges(n, &triples)
+                .map_err(|e| ScenarioError::field(format!("{field}.edges"), e.to_string()))
+        }
+    }
+}
+
+/// The graph active from `t` (at path `field`) lets consensus form: every
+/// follower hears from the leader, or, without one, some agent reaches all.
+fn spanning_tree(
+    g: &Digraph,
+    t: f64,
+    field: &str,
+    agents: &[AgentSpec],
+    leader: Option<usize>,
+) -> Result<(), ScenarioError> {
+    match leader {
+        Some(l) => {
+            let missing: Vec<&str> = g
+                .unreachable_from(l)
+                .into_iter()
+                .filter(|&i| agents[i].role == Role::Follower)
+                .map(|i| agents[i].id.as_str())
+                .collect();
+            if !missing.is_empty() {
+                return Err(ScenarioError::field(
+                    field,
+                    format!(
+                        "no directed spanning tree from the leader `{}` at t = {t}: follower(s) {} receive nothing from it",
+                        agents[l].id,
+                        missing.join(", ")
+                    ),
+                ));
+            }
+        }
+        None => {
+            if g.spanning_tree_roots().is_empty() {
+                return Err(ScenarioError::field(
+                    field,
+                    format!(
+                        "leaderless graph at t = {t} has no directed spanning tree: consensus is impossible"
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// `[formation]`: frame and law of the offsets.
+fn formation(f: Option<&schema::FormationSection>) -> (FormationFrame, FormationLaw) {
+    let f = f.cloned().unwrap_or_default();
+    (f.frame.unwrap_or_default(), f.law.unwrap_or_default())
+}
+
+/// `[metrics]`: OPI weights for the team's pairs, settle time, consensus tolerance.
+fn metrics(
+    ms: Option<&schema::MetricsSection>,
+    agents: &[AgentSpec],
+    t_final: f64,
+) -> Result<MetricsSettings, ScenarioError> {
+    let ms = ms.cloned().unwrap_or_default();
+    let team = agents.iter().filter(|a| a.role != Role::Solo).count();
+    let team = if team < 2 { agents.len() } else { team };
+    if let Some(w) = &ms.opi {
+        w.validate(team * (team - 1) / 2)
+            .map_err(|e| ScenarioError::field("metrics.opi", e.to_string()))?;
+    }
+    if let Some(s) = ms.settle_time
+        && !(s.is_finite() && s >= 0.0)
+    {
+        return Err(ScenarioError::field(
+            "metrics.settle_time",
+            format!("must be >= 0, got {s}"),
+        ));
+    }
+    Ok(MetricsSettings {
+        consensus_fraction: positive(
+            "metrics.consensus_fraction",
+            ms.consensus_fraction.unwrap_or(0.05),
+        )?,
+        consensus_floor: positive(
+            "metrics.consensus_floor",
+            ms.consensus_floor.unwrap_or(1e-3),
+        )?,
+        settle_time: ms.settle_time.unwrap_or(0.2 * t_final),
+        opi: ms.opi.unwrap_or_default(),
+    })
 }
