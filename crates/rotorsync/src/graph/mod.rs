@@ -194,8 +194,9 @@ impl Digraph {
     /// Rejects agents outside `0..n`, self loops, negative or non-finite
     /// weights and a pair given twice. A zero weight is accepted and means
     /// "no edge" (so an edge can be switched off in a scenario file).
+    ///
+    /// O(n + E): the edges are ordered by two counting sorts, not a comparison sort.
     pub fn from_edges(n: usize, edges: &[(usize, usize, f64)]) -> Result<Self, GraphError> {
-        let mut kept = Vec::with_capacity(edges.len());
         for &(from, to, weight) in edges {
             if from >= n || to >= n {
                 return Err(GraphError::EdgeOutOfRange {
@@ -210,9 +211,8 @@ impl Digraph {
             if !weight.is_finite() || weight < 0.0 {
                 return Err(GraphError::InvalidWeight { from, to, weight });
             }
-            kept.push((to, from, weight));
         }
-        kept.sort_by_key(|&(to, from, _)| (to, from));
+        let mut kept = sorted_by_receiver(n, edges);
         if let Some(w) = kept
             .windows(2)
             .find(|w| w[0].0 == w[1].0 && w[0].1 == w[1].1)
@@ -315,8 +315,11 @@ impl Digraph {
 
     /// Builds the CSR lists from `(to, from, weight)` triples that are already
     /// validated, sorted by `(to, from)`, unique and with positive weights.
-    fn build(n: usize, mut kept: Vec<(usize, usize, f64)>) -> Self {
-        kept.sort_by_key(|&(to, from, _)| (to, from));
+    fn build(n: usize, kept: Vec<(usize, usize, f64)>) -> Self {
+        debug_assert!(
+            kept.windows(2).all(|w| (w[0].0, w[0].1) < (w[1].0, w[1].1)),
+            "edges not sorted by (to, from) or not unique"
+        );
         let mut offsets = vec![0; n + 1];
         let mut out_count = vec![0usize; n + 1];
         for &(to, from, _) in &kept {
@@ -474,6 +477,37 @@ impl Digraph {
     }
 }
 
+/// Validated edges `(from, to, weight)` as `(to, from, weight)` sorted by
+/// `(to, from)`, equal pairs in input order: a stable counting sort by sender,
+/// then one by receiver (LSD radix), O(n + E). `from` and `to` must be `< n`.
+fn sorted_by_receiver(n: usize, edges: &[(usize, usize, f64)]) -> Vec<(usize, usize, f64)> {
+    let flipped: Vec<_> = edges.iter().map(|&(from, to, w)| (to, from, w)).collect();
+    let by_sender = counting_sort(n, &flipped, |e| e.1);
+    counting_sort(n, &by_sender, |e| e.0)
+}
+
+/// Stable counting sort of `items` by `key`, which must be `< n`.
+fn counting_sort(
+    n: usize,
+    items: &[(usize, usize, f64)],
+    key: impl Fn(&(usize, usize, f64)) -> usize,
+) -> Vec<(usize, usize, f64)> {
+    let mut next = vec![0usize; n + 1];
+    for e in items {
+        next[key(e) + 1] += 1;
+    }
+    for k in 0..n {
+        next[k + 1] += next[k];
+    }
+    let mut out = vec![(0, 0, 0.0); items.len()];
+    for e in items {
+        let k = key(e);
+        out[next[k]] = *e;
+        next[k] += 1;
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -549,6 +583,42 @@ mod tests {
         for i in 0..4 {
             assert!((g.laplacian_row_apply(i, &x) - lx[i]).abs() < 1e-14);
         }
+    }
+
+    #[test]
+    fn edge_order_does_not_matter() {
+        // The counting sorts give the same graph, and find the same duplicate,
+        // whatever order the edges come in.
+        let mut edges = vec![
+            (3, 0, 1.0),
+            (0, 1, 0.5),
+            (2, 1, 2.0),
+            (1, 3, 1.5),
+            (3, 2, 1.0),
+            (0, 3, 0.25),
+            (1, 2, 0.0),
+        ];
+        let g = Digraph::from_edges(4, &edges).unwrap();
+        edges.reverse();
+        assert_eq!(Digraph::from_edges(4, &edges).unwrap(), g);
+        edges.rotate_left(3);
+        assert_eq!(Digraph::from_edges(4, &edges).unwrap(), g);
+        assert_eq!(
+            g.edges().collect::<Vec<_>>(),
+            vec![
+                (3, 0, 1.0),
+                (0, 1, 0.5),
+                (2, 1, 2.0),
+                (3, 2, 1.0),
+                (0, 3, 0.25),
+                (1, 3, 1.5)
+            ]
+        );
+        edges.push((2, 1, 1.0));
+        assert_eq!(
+            Digraph::from_edges(4, &edges).unwrap_err(),
+            GraphError::DuplicateEdge { from: 2, to: 1 }
+        );
     }
 
     #[test]
