@@ -18,19 +18,17 @@
 //!   the strongly connected components.
 //! * [`modes`] turns eigenvalues into predicted consensus modes
 //!   ([`ModeModel`], [`ModePrediction`]) and ramp-tracking lags.
-//! * [`spec`] is the serde form ([`GraphSpec`]): a graph may be written as an
-//!   edge list, an adjacency matrix or a Laplacian.
+//!
+//! Scenario files give a graph as an edge list over agent ids or as an
+//! adjacency matrix ([`crate::scenario::schema::GraphSection`]).
 
 pub mod modes;
 pub mod reach;
-pub mod spec;
 pub mod spectrum;
 
 pub use modes::{ModeModel, ModePrediction, ramp_lag};
-pub use spec::{EdgeSpec, GraphSpec};
 
 use nalgebra::DMatrix;
-use serde::{Deserialize, Serialize};
 
 /// Complex numbers as used for eigenvalues and mode roots: nalgebra's
 /// re-export of `num_complex::Complex<f64>` (num-complex 0.4).
@@ -140,34 +138,12 @@ pub enum GraphError {
         /// Size of the block.
         size: usize,
     },
-    /// A serialized graph gave none or several of `edges`, `adjacency`,
-    /// `laplacian`.
-    #[error("a graph needs exactly one of `edges`, `adjacency` or `laplacian` ({given} given)")]
-    SpecForm {
-        /// How many of the three forms were given.
-        given: usize,
-    },
-    /// A serialized edge list without an agent count.
-    #[error("a graph given by `edges` also needs `agents` (the number of agents)")]
-    MissingAgents,
-    /// A serialized matrix whose size differs from `agents`.
-    #[error("`agents` = {agents} but the matrix has {rows} rows")]
-    AgentsMismatch {
-        /// The `agents` field.
-        agents: usize,
-        /// Rows of the matrix.
-        rows: usize,
-    },
 }
 
 /// A weighted digraph 𝒟 on agents `0..n` (Section 2.2), stored as
 /// in-neighbour lists: agent `i`'s list holds `(j, a_ij)` for every edge
 /// `j → i` with positive weight, sorted by `j`.
-///
-/// Serializes as a [`GraphSpec`] edge list and deserializes from any
-/// [`GraphSpec`] form, with full validation.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(into = "GraphSpec", try_from = "GraphSpec")]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Digraph {
     /// `offsets[i]..offsets[i + 1]` indexes agent i's in-neighbours in `inn`.
     offsets: Vec<usize>,

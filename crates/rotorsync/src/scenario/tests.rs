@@ -469,3 +469,20 @@ fn every_check_gives_its_exact_message_in_order() {
         assert_eq!(message(src), *want, "file:\n{}", expand(src));
     }
 }
+
+/// The two forms of a graph in a file (an edge list over agent ids, an
+/// adjacency matrix in file order) give the same graph, in `[graph]` and in
+/// the schedule; zero weights mean no edge. (Moved here from the removed
+/// second graph schema, `graph/spec.rs`.)
+#[test]
+fn edges_and_adjacency_give_the_same_graph() {
+    let figure7 = crate::graph::Digraph::paper_figure7();
+    let src = expand(
+        "$SIM$L$F$G[graph]\nedges = [{ from = \"L\", to = \"F\" }, { from = \"L\", to = \"G\" }, \
+         { from = \"F\", to = \"G\", weight = 1.0 }, { from = \"G\", to = \"F\" }, \
+         { from = \"F\", to = \"L\", weight = 0.0 }]\n\
+         [[graph.schedule]]\nt = 0.5\nadjacency = [[0, 0, 0], [1, 0, 1], [1, 1, 0]]\n",
+    );
+    let s = Scenario::from_toml_str(&src, "s").unwrap();
+    assert_eq!(s.graphs, vec![(0.0, figure7.clone()), (0.5, figure7)]);
+}
