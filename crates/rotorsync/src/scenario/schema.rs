@@ -1,9 +1,14 @@
 //! The scenario file schema (TOML), exactly as a user writes it.
 //!
 //! Every table rejects unknown keys. Values are checked for meaning in
-//! [`super::validate`]; here only shapes and types are fixed. See
-//! `docs/scenario.md` for every key with units and defaults.
+//! `scenario::validate`; here only shapes and types are fixed. The defaults
+//! of the file-level keys are the `DEFAULT_*` constants next to their tables
+//! (the paper's parameters default to the structs' own `Default`s); see
+//! `docs/scenario.md` for every key with units and defaults, which a test
+//! checks against these.
 
+#[cfg(doc)]
+use crate::integrate::Dopri5Settings;
 use crate::signal::Formula;
 use serde::Deserialize;
 use std::collections::BTreeMap;
@@ -48,31 +53,48 @@ pub struct SimSection {
     /// `"rk4"` (default) or `"dopri5"`.
     #[serde(default)]
     pub integrator: crate::integrate::IntegratorKind,
-    /// Trace sampling period [s] (default 0.01 s, at least `dt`).
+    /// Trace sampling period [s] (default [`Self::DEFAULT_RECORD_EVERY`], at least `dt`).
     pub record_every: Option<f64>,
     /// Control period [s], a multiple of `dt` (default `dt`).
     pub control_period: Option<f64>,
-    /// Dormand–Prince relative tolerance (default 1e-8).
+    /// Dormand–Prince relative tolerance (default: [`Dopri5Settings::default`]).
     pub rtol: Option<f64>,
-    /// Dormand–Prince absolute tolerance (default 1e-10).
+    /// Dormand–Prince absolute tolerance (default: [`Dopri5Settings::default`]).
     pub atol: Option<f64>,
     /// Divergence bounds.
     #[serde(default)]
     pub bounds: BoundsSection,
 }
 
+impl SimSection {
+    /// Default trace period `record_every` [s].
+    pub const DEFAULT_RECORD_EVERY: f64 = 0.01;
+}
+
 /// `[sim.bounds]`: beyond these a run is declared diverged.
 #[derive(Clone, Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BoundsSection {
-    /// Largest |x|, |y|, |z| [m] (default 1e5).
+    /// Largest |x|, |y|, |z| [m] (default [`Self::DEFAULT_MAX_POSITION`]).
     pub max_position: Option<f64>,
-    /// Largest |u|, |v|, |w| [m/s] (default 1e3).
+    /// Largest |u|, |v|, |w| [m/s] (default [`Self::DEFAULT_MAX_SPEED`]).
     pub max_speed: Option<f64>,
-    /// Largest |p|, |q|, |r| [rad/s] (default 1e4).
+    /// Largest |p|, |q|, |r| [rad/s] (default [`Self::DEFAULT_MAX_RATE`]).
     pub max_rate: Option<f64>,
-    /// Largest |θ| [deg] before the Euler kinematics are declared singular (default 89).
+    /// Largest |θ| [deg] before the Euler kinematics are declared singular
+    /// (default [`Self::DEFAULT_MAX_TILT_DEG`]).
     pub max_tilt_deg: Option<f64>,
+}
+
+impl BoundsSection {
+    /// Default `max_position` [m].
+    pub const DEFAULT_MAX_POSITION: f64 = 1e5;
+    /// Default `max_speed` [m/s].
+    pub const DEFAULT_MAX_SPEED: f64 = 1e3;
+    /// Default `max_rate` [rad/s].
+    pub const DEFAULT_MAX_RATE: f64 = 1e4;
+    /// Default `max_tilt_deg` [deg].
+    pub const DEFAULT_MAX_TILT_DEG: f64 = 89.0;
 }
 
 /// `[vehicle]` or an agent's `vehicle = { … }`: every field optional.
@@ -178,8 +200,13 @@ pub struct EdgeSection {
     pub from: String,
     /// Receiving agent id.
     pub to: String,
-    /// Weight ϖ (default 1).
+    /// Weight ϖ (default [`Self::DEFAULT_WEIGHT`]).
     pub weight: Option<f64>,
+}
+
+impl EdgeSection {
+    /// Default edge `weight`.
+    pub const DEFAULT_WEIGHT: f64 = 1.0;
 }
 
 /// `[graph]`: edges or an adjacency matrix, optionally switching in time.
@@ -221,12 +248,24 @@ pub struct FormationSection {
 #[derive(Clone, Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MetricsSection {
-    /// Consensus tolerance as a fraction of the initial spread (default 0.05).
+    /// Consensus tolerance as a fraction of the initial spread (default
+    /// [`Self::DEFAULT_CONSENSUS_FRACTION`]).
     pub consensus_fraction: Option<f64>,
-    /// Absolute floor of the consensus tolerance [m or rad] (default 1e-3).
+    /// Absolute floor of the consensus tolerance [m or rad] (default
+    /// [`Self::DEFAULT_CONSENSUS_FLOOR`]).
     pub consensus_floor: Option<f64>,
-    /// Time after which the formation error is measured [s] (default 20 % of t_final).
+    /// Time after which the formation error is measured [s] (default
+    /// [`Self::DEFAULT_SETTLE_FRACTION`] × `t_final`).
     pub settle_time: Option<f64>,
     /// OPI weights of Eq. (33).
     pub opi: Option<crate::metrics::opi::OpiWeights>,
+}
+
+impl MetricsSection {
+    /// Default `consensus_fraction`.
+    pub const DEFAULT_CONSENSUS_FRACTION: f64 = 0.05;
+    /// Default `consensus_floor` [m or rad].
+    pub const DEFAULT_CONSENSUS_FLOOR: f64 = 1e-3;
+    /// Default `settle_time` as a fraction of `t_final`.
+    pub const DEFAULT_SETTLE_FRACTION: f64 = 0.2;
 }

@@ -486,3 +486,291 @@ fn edges_and_adjacency_give_the_same_graph() {
     let s = Scenario::from_toml_str(&src, "s").unwrap();
     assert_eq!(s.graphs, vec![(0.0, figure7.clone()), (0.5, figure7)]);
 }
+
+/// `docs/scenario.md`, whose tables document every default.
+const DOC: &str = include_str!("../../../../docs/scenario.md");
+
+/// `(key, default)` of the table that follows the first line of [`DOC`]
+/// starting with `marker`: the first column and the column headed
+/// `Default…`, each without the backticks of a cell that is one code span.
+fn documented(marker: &str) -> Vec<(String, String)> {
+    let cells = |line: &str| -> Vec<String> {
+        line.trim()
+            .trim_matches('|')
+            .replace("\\|", "¦")
+            .split('|')
+            .map(|c| {
+                let c = c.trim();
+                // A cell that is one code span loses its backticks.
+                match c.strip_prefix('`').and_then(|c| c.strip_suffix('`')) {
+                    Some(inner) if !inner.contains('`') => inner.to_string(),
+                    _ => c.to_string(),
+                }
+            })
+            .collect()
+    };
+    let start = DOC
+        .lines()
+        .position(|l| l.starts_with(marker))
+        .unwrap_or_else(|| panic!("docs/scenario.md has no line starting with {marker:?}"));
+    let mut rows = DOC
+        .lines()
+        .skip(start + 1)
+        .skip_while(|l| !l.starts_with('|'))
+        .take_while(|l| l.starts_with('|'));
+    let header = cells(rows.next().expect("a table"));
+    let col = header
+        .iter()
+        .position(|h| h.starts_with("Default"))
+        .unwrap_or_else(|| panic!("{marker}: no Default column in {header:?}"));
+    rows.skip(1)
+        .map(|l| {
+            let c = cells(l);
+            (c[0].clone(), c[col].clone())
+        })
+        .collect()
+}
+
+/// What the code says a documented default is.
+enum Want {
+    /// A value, written in the docs as it is written in a file.
+    Value(toml::Value),
+    /// Words (the docs' text exactly), for defaults that are not a value.
+    Text(String),
+}
+
+/// Words of the docs.
+fn text(s: &str) -> Want {
+    Want::Text(s.to_string())
+}
+
+/// A number as a TOML value.
+fn num(x: f64) -> Want {
+    Want::Value(toml::Value::Float(x))
+}
+
+/// Anything serialisable (an enum's default, a parameter struct) as a TOML value.
+fn ser<T: serde::Serialize>(x: T) -> toml::Value {
+    toml::Value::try_from(x).unwrap()
+}
+
+/// Numbers compare as numbers, exactly (`89` = `89.0`, `1e-3` = `0.001`), the rest as values.
+fn same_value(doc: &toml::Value, code: &toml::Value) -> bool {
+    let as_f64 = |v: &toml::Value| v.as_float().or(v.as_integer().map(|i| i as f64));
+    match (doc, code) {
+        (toml::Value::Array(a), toml::Value::Array(b)) => {
+            a.len() == b.len() && a.iter().zip(b).all(|(x, y)| same_value(x, y))
+        }
+        _ => match (as_f64(doc), as_f64(code)) {
+            (Some(x), Some(y)) => x == y,
+            _ => doc == code,
+        },
+    }
+}
+
+/// Every row of the table after `marker` documents exactly the code's
+/// default, and every default the code has is documented.
+fn check_table(marker: &str, want: &[(&str, Want)]) {
+    let doc = documented(marker);
+    let doc_keys: Vec<&str> = doc.iter().map(|(k, _)| k.as_str()).collect();
+    let want_keys: Vec<&str> = want.iter().map(|(k, _)| *k).collect();
+    assert_eq!(doc_keys, want_keys, "{marker}: keys");
+    for ((key, text), (_, w)) in doc.iter().zip(want) {
+        match w {
+            Want::Text(t) => assert_eq!(text, t, "{marker}: `{key}`"),
+            Want::Value(v) => {
+                let parsed = format!("v = {text}")
+                    .parse::<toml::Table>()
+                    .unwrap_or_else(|e| panic!("{marker}: `{key}` default {text:?}: {e}"));
+                assert!(
+                    same_value(&parsed["v"], v),
+                    "{marker}: `{key}` documented as {text}, the code's default is {v}"
+                );
+            }
+        }
+    }
+}
+
+/// The defaults documented in docs/scenario.md are the code's: the
+/// `DEFAULT_*` constants of the schema and the structs' `Default`s.
+#[test]
+fn documented_defaults_are_the_codes() {
+    use super::schema::{BoundsSection as B, MetricsSection as M, SimSection as S};
+    use crate::control::ConsensusGains;
+    use crate::control::itd::ItdParams;
+    use crate::integrate::{Dopri5Settings, IntegratorKind};
+    let dopri = Dopri5Settings::default();
+    check_table(
+        "## `[sim]`",
+        &[
+            ("dt", text("**required**")),
+            ("t_final", text("**required**")),
+            ("integrator", Want::Value(ser(IntegratorKind::default()))),
+            ("record_every", num(S::DEFAULT_RECORD_EVERY)),
+            ("control_period", text("dt")),
+            ("rtol", num(dopri.rtol)),
+            ("atol", num(dopri.atol)),
+            ("bounds", text("see below")),
+        ],
+    );
+    check_table(
+        "## `[sim.bounds]`",
+        &[
+            ("max_position", num(B::DEFAULT_MAX_POSITION)),
+            ("max_speed", num(B::DEFAULT_MAX_SPEED)),
+            ("max_rate", num(B::DEFAULT_MAX_RATE)),
+            ("max_tilt_deg", num(B::DEFAULT_MAX_TILT_DEG)),
+        ],
+    );
+    // Vehicle: every key of Vehicle's serde form; unset options are "none".
+    let v = ser(crate::model::Vehicle::default());
+    let keys = [
+        "m",
+        "g",
+        "Ixx",
+        "Iyy",
+        "Izz",
+        "b",
+        "d",
+        "l",
+        "Jp",
+        "omega_min",
+        "omega_max",
+        "motor_tau",
+    ];
+    let want: Vec<_> = keys
+        .iter()
+        .map(|&k| (k, v.get(k).map_or(text("none"), |x| Want::Value(x.clone()))))
+        .collect();
+    check_table("## `[vehicle]`", &want);
+    let c = ser(ConsensusGains::paper());
+    let keys = ConsensusGains::NAMES
+        .iter()
+        .copied()
+        .chain(["gravity_feedforward"]);
+    let want: Vec<_> = keys.map(|k| (k, Want::Value(c[k].clone()))).collect();
+    check_table("## `[consensus]`", &want);
+    check_table(
+        "## `[formation]`",
+        &[
+            (
+                "frame",
+                Want::Value(ser(crate::formation::FormationFrame::default())),
+            ),
+            (
+                "law",
+                Want::Value(ser(crate::formation::FormationLaw::default())),
+            ),
+        ],
+    );
+    let settle = format!("{}·t_final", M::DEFAULT_SETTLE_FRACTION);
+    check_table(
+        "## `[metrics]`",
+        &[
+            ("consensus_fraction", num(M::DEFAULT_CONSENSUS_FRACTION)),
+            ("consensus_floor", num(M::DEFAULT_CONSENSUS_FLOOR)),
+            ("settle_time", Want::Text(settle)),
+            ("opi", text("paper")),
+        ],
+    );
+    let opi = ser(crate::metrics::opi::OpiWeights::default());
+    check_table(
+        "`opi` (Eq. 33",
+        &[
+            ("channel", Want::Value(opi["channel"].clone())),
+            ("pair", text("`1/pairs` each")),
+        ],
+    );
+    let itd = ser(ItdParams::default());
+    let want: Vec<_> = ["alpha", "beta", "gamma", "r", "form"]
+        .map(|k| (k, Want::Value(itd[k].clone())))
+        .into_iter()
+        .collect();
+    check_table("##### ITD", &want);
+    let a = ser(crate::control::IadrcParams::paper_altitude());
+    check_table(
+        "##### IADRC",
+        &[
+            ("omega0", text("Table 3")),
+            ("b0", text("Table 3")),
+            ("b0_meaning", Want::Value(a["b0_meaning"].clone())),
+            ("leso_gains", Want::Value(a["leso_gains"].clone())),
+            ("itd", text("Table 4")),
+            ("nlpd", text("Table 5")),
+        ],
+    );
+    let weight = format!(
+        "(`weight` default {})",
+        super::schema::EdgeSection::DEFAULT_WEIGHT
+    );
+    assert!(DOC.contains(&weight), "docs/scenario.md: {weight}");
+}
+
+/// Loading applies those defaults: a file that gives only `dt` and
+/// `t_final` gets the constants (and the structs' `Default`s) everywhere.
+#[test]
+fn absent_keys_take_the_defaults() {
+    use super::schema::{BoundsSection as B, MetricsSection as M, SimSection as S};
+    let s = Scenario::from_toml_str(&expand("$SIM$L"), "s").unwrap();
+    assert_eq!(
+        s.sim.record_every,
+        (S::DEFAULT_RECORD_EVERY / s.sim.dt).round() as usize
+    );
+    assert_eq!(s.sim.control_every, 1);
+    assert_eq!(s.sim.integrator, Default::default());
+    assert_eq!(s.sim.dopri, Default::default());
+    assert_eq!(
+        s.sim.bounds,
+        Bounds {
+            max_position: B::DEFAULT_MAX_POSITION,
+            max_speed: B::DEFAULT_MAX_SPEED,
+            max_rate: B::DEFAULT_MAX_RATE,
+            max_tilt: B::DEFAULT_MAX_TILT_DEG.to_radians(),
+        }
+    );
+    assert_eq!(s.agents[0].vehicle, crate::model::Vehicle::default());
+    assert_eq!(
+        s.agents[0].controller,
+        ControllerSpec::Leader(Box::default())
+    );
+    assert_eq!(s.formation_frame, Default::default());
+    assert_eq!(s.formation_law, Default::default());
+    assert_eq!(s.metrics.consensus_fraction, M::DEFAULT_CONSENSUS_FRACTION);
+    assert_eq!(s.metrics.consensus_floor, M::DEFAULT_CONSENSUS_FLOOR);
+    assert_eq!(
+        s.metrics.settle_time,
+        M::DEFAULT_SETTLE_FRACTION * s.sim.t_final
+    );
+    assert_eq!(s.metrics.opi, Default::default());
+}
+
+/// The annotated example of docs/scenario.md loads, and what it writes out
+/// "as the defaults" (bounds, Table 2, Table 7, metric tolerances) is the
+/// code's defaults.
+#[test]
+fn annotated_example_loads_with_the_defaults_written_out() {
+    let from = DOC
+        .find("## A complete annotated example")
+        .expect("annotated example");
+    let block = &DOC[from..];
+    let start = block.find("```toml\n").expect("toml block") + "```toml\n".len();
+    let src = &block[start..start + block[start..].find("```").expect("end of block")];
+    let s = Scenario::from_toml_str(src, "annotated").unwrap();
+    let d = Scenario::from_toml_str(&expand("$SIM$L"), "s").unwrap();
+    assert_eq!(s.sim.bounds, d.sim.bounds);
+    assert_eq!(s.sim.record_every, d.sim.record_every);
+    assert_eq!(s.sim.integrator, d.sim.integrator);
+    for a in &s.agents {
+        assert_eq!(a.vehicle, d.agents[0].vehicle, "{}", a.id);
+    }
+    match &s.agents[1].controller {
+        ControllerSpec::Follower(f) => {
+            assert_eq!(f.gains, crate::control::ConsensusGains::paper())
+        }
+        other => panic!("F1 is {}", other.kind()),
+    }
+    assert_eq!(s.formation_frame, d.formation_frame);
+    assert_eq!(s.formation_law, d.formation_law);
+    assert_eq!(s.metrics.consensus_fraction, d.metrics.consensus_fraction);
+    assert_eq!(s.metrics.consensus_floor, d.metrics.consensus_floor);
+}

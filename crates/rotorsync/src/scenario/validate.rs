@@ -1,6 +1,8 @@
 //! From the file schema to a validated, ready-to-run [`Scenario`].
 
-use super::schema::{self, Role, ScenarioFile};
+use super::schema::{
+    self, BoundsSection, EdgeSection, MetricsSection, Role, ScenarioFile, SimSection,
+};
 use super::{ScenarioError, from_value, with_defaults};
 use crate::control::registry::check_gains;
 use crate::control::{ConsensusGains, ParseContext};
@@ -235,7 +237,7 @@ fn sim_settings(s: &schema::SimSection) -> Result<SimSettings, ScenarioError> {
     };
     let record_every = match s.record_every {
         Some(p) => ((positive("sim.record_every", p)? / dt).round() as usize).max(1),
-        None => ((0.01 / dt).round() as usize).max(1),
+        None => ((SimSection::DEFAULT_RECORD_EVERY / dt).round() as usize).max(1),
     };
     Ok(SimSettings {
         dt,
@@ -263,7 +265,9 @@ fn dopri_settings(s: &schema::SimSection) -> Result<Dopri5Settings, ScenarioErro
 
 /// `[sim.bounds]`.
 fn bounds(b: &schema::BoundsSection) -> Result<Bounds, ScenarioError> {
-    let max_tilt_deg = b.max_tilt_deg.unwrap_or(89.0);
+    let max_tilt_deg = b
+        .max_tilt_deg
+        .unwrap_or(BoundsSection::DEFAULT_MAX_TILT_DEG);
     if !(max_tilt_deg > 0.0 && max_tilt_deg < 90.0) {
         return Err(ScenarioError::field(
             "sim.bounds.max_tilt_deg",
@@ -271,9 +275,19 @@ fn bounds(b: &schema::BoundsSection) -> Result<Bounds, ScenarioError> {
         ));
     }
     Ok(Bounds {
-        max_position: positive("sim.bounds.max_position", b.max_position.unwrap_or(1e5))?,
-        max_speed: positive("sim.bounds.max_speed", b.max_speed.unwrap_or(1e3))?,
-        max_rate: positive("sim.bounds.max_rate", b.max_rate.unwrap_or(1e4))?,
+        max_position: positive(
+            "sim.bounds.max_position",
+            b.max_position
+                .unwrap_or(BoundsSection::DEFAULT_MAX_POSITION),
+        )?,
+        max_speed: positive(
+            "sim.bounds.max_speed",
+            b.max_speed.unwrap_or(BoundsSection::DEFAULT_MAX_SPEED),
+        )?,
+        max_rate: positive(
+            "sim.bounds.max_rate",
+            b.max_rate.unwrap_or(BoundsSection::DEFAULT_MAX_RATE),
+        )?,
         max_tilt: max_tilt_deg.to_radians(),
     })
 }
@@ -629,7 +643,7 @@ fn build_graph(
             for (k, e) in list.iter().enumerate() {
                 let from = find(&e.from, format!("{field}.edges[{k}].from"))?;
                 let to = find(&e.to, format!("{field}.edges[{k}].to"))?;
-                triples.push((from, to, e.weight.unwrap_or(1.0)));
+                triples.push((from, to, e.weight.unwrap_or(EdgeSection::DEFAULT_WEIGHT)));
             }
             Digraph::from_edges(n, &triples)
                 .map_err(|e| ScenarioError::field(format!("{field}.edges"), e.to_string()))
@@ -709,13 +723,17 @@ fn metrics(
     Ok(MetricsSettings {
         consensus_fraction: positive(
             "metrics.consensus_fraction",
-            ms.consensus_fraction.unwrap_or(0.05),
+            ms.consensus_fraction
+                .unwrap_or(MetricsSection::DEFAULT_CONSENSUS_FRACTION),
         )?,
         consensus_floor: positive(
             "metrics.consensus_floor",
-            ms.consensus_floor.unwrap_or(1e-3),
+            ms.consensus_floor
+                .unwrap_or(MetricsSection::DEFAULT_CONSENSUS_FLOOR),
         )?,
-        settle_time: ms.settle_time.unwrap_or(0.2 * t_final),
+        settle_time: ms
+            .settle_time
+            .unwrap_or(MetricsSection::DEFAULT_SETTLE_FRACTION * t_final),
         opi: ms.opi.unwrap_or_default(),
     })
 }
