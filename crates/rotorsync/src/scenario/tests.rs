@@ -622,25 +622,28 @@ fn documented_defaults_are_the_codes() {
             ("max_tilt_deg", num(B::DEFAULT_MAX_TILT_DEG)),
         ],
     );
-    // Vehicle: every key of Vehicle's serde form; unset options are "none".
+    // Vehicle: the documented keys are the file's (`[vehicle]` accepts each)
+    // and include every key of Vehicle's serde form; unset options are "none".
     let v = ser(crate::model::Vehicle::default());
-    let keys = [
-        "m",
-        "g",
-        "Ixx",
-        "Iyy",
-        "Izz",
-        "b",
-        "d",
-        "l",
-        "Jp",
-        "omega_min",
-        "omega_max",
-        "motor_tau",
-    ];
-    let want: Vec<_> = keys
+    let rows = documented("## `[vehicle]`");
+    for k in v.as_table().unwrap().keys() {
+        assert!(
+            rows.iter().any(|(d, _)| d == k),
+            "[vehicle] `{k}` undocumented"
+        );
+    }
+    let want: Vec<_> = rows
         .iter()
-        .map(|&k| (k, v.get(k).map_or(text("none"), |x| Want::Value(x.clone()))))
+        .map(|(k, _)| {
+            let one: toml::Table = format!("{k} = 1.0").parse().unwrap();
+            let accepted: Result<super::schema::VehicleOverrides, _> =
+                toml::Value::Table(one).try_into();
+            assert!(accepted.is_ok(), "[vehicle] refuses the documented `{k}`");
+            (
+                k.as_str(),
+                v.get(k).map_or(text("none"), |x| Want::Value(x.clone())),
+            )
+        })
         .collect();
     check_table("## `[vehicle]`", &want);
     let c = ser(ConsensusGains::paper());
