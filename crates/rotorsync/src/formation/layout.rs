@@ -121,84 +121,84 @@ pub enum LayoutError {
     },
 }
 
-fn positive(field: &'static str, value: f64) -> Result<f64, LayoutError> {
-    if value.is_finite() && value > 0.0 {
-        Ok(value)
-    } else {
-        Err(LayoutError::NotPositive { field, value })
-    }
-}
-
-fn finite(field: &'static str, v: &[f64]) -> Result<(), LayoutError> {
-    if v.iter().all(|x| x.is_finite()) {
-        Ok(())
-    } else {
-        Err(LayoutError::NotFinite { field })
-    }
-}
-
 impl Layout {
     /// Checks the parameters.
     pub fn validate(&self) -> Result<(), LayoutError> {
-        match self {
+        // (lengths that must be positive, values that must be finite)
+        let (lengths, values): (&[(&'static str, f64)], &[(&'static str, &[f64])]) = match self {
             Layout::Grid {
                 spacing,
                 columns,
                 center,
             } => {
-                positive("spacing", *spacing)?;
                 if *columns == Some(0) {
                     return Err(LayoutError::NoColumns);
                 }
-                finite("center", center)
+                (&[("spacing", *spacing)], &[("center", center)])
             }
             Layout::Circle {
                 radius,
                 center,
                 start_deg,
-            } => {
-                positive("radius", *radius)?;
-                finite("center", center)?;
-                finite("start_deg", &[*start_deg])
-            }
+            } => (
+                &[("radius", *radius)],
+                &[
+                    ("center", center),
+                    ("start_deg", std::slice::from_ref(start_deg)),
+                ],
+            ),
             Layout::Line {
                 spacing,
                 start,
                 heading_deg,
-            } => {
-                positive("spacing", *spacing)?;
-                finite("start", start)?;
-                finite("heading_deg", &[*heading_deg])
-            }
+            } => (
+                &[("spacing", *spacing)],
+                &[
+                    ("start", start),
+                    ("heading_deg", std::slice::from_ref(heading_deg)),
+                ],
+            ),
             Layout::Wedge {
                 spacing,
                 angle_deg,
                 apex,
                 heading_deg,
             } => {
-                positive("spacing", *spacing)?;
                 if !(*angle_deg > 0.0 && *angle_deg < 180.0) {
                     return Err(LayoutError::WedgeAngle(*angle_deg));
                 }
-                finite("apex", apex)?;
-                finite("heading_deg", &[*heading_deg])
+                (
+                    &[("spacing", *spacing)],
+                    &[
+                        ("apex", apex),
+                        ("heading_deg", std::slice::from_ref(heading_deg)),
+                    ],
+                )
             }
             Layout::RandomBox { min, max, .. } => {
-                finite("min", min)?;
-                finite("max", max)?;
                 if (0..3).any(|k| min[k] > max[k]) {
                     return Err(LayoutError::EmptyBox {
                         min: *min,
                         max: *max,
                     });
                 }
-                Ok(())
+                (&[], &[("min", min), ("max", max)])
             }
             Layout::RandomDisc { radius, center, .. } => {
-                positive("radius", *radius)?;
-                finite("center", center)
+                (&[("radius", *radius)], &[("center", center)])
+            }
+        };
+        for &(field, v) in values {
+            if !v.iter().all(|x| x.is_finite()) {
+                return Err(LayoutError::NotFinite { field });
             }
         }
+        for &(field, value) in lengths {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(LayoutError::NotPositive { field, value });
+            }
+        }
+        Ok(())
     }
 
     /// The `n` points `[x, y, h]`.
