@@ -5,54 +5,7 @@ use serde_json::Value;
 use std::path::{Path, PathBuf};
 
 /// A 2 s three-agent tuning case, three gains, a GA of 8 for 4 generations.
-const SMALL: &str = r#"
-name = "small"
-seed = 3
-[scenario]
-name = "small-case"
-[scenario.sim]
-dt = 0.001
-t_final = 2.0
-[[scenario.agents]]
-id = "L"
-initial = { x = 0.001, y = 0.001, altitude = 0.001 }
-controller = { kind = "leader", references = { altitude = "u(t)" } }
-[[scenario.agents]]
-id = "F1"
-initial = { x = 0.5, y = 0.5, altitude = 0.001 }
-controller = { kind = "follower" }
-[[scenario.agents]]
-id = "F2"
-initial = { x = -0.5, y = -0.5, altitude = 0.001 }
-controller = { kind = "follower" }
-[scenario.graph]
-edges = [
-  { from = "L", to = "F1" }, { from = "L", to = "F2" },
-  { from = "F1", to = "F2" }, { from = "F2", to = "F1" },
-]
-
-[[parameters]]
-path = "consensus.K_x"
-lower = 0.1
-upper = 10.0
-scale = "log"
-
-[[parameters]]
-path = "consensus.k_x"
-lower = 0.5
-upper = 20.0
-scale = "log"
-
-[[parameters]]
-path = "consensus.K_z2"
-lower = 50.0
-upper = 800.0
-
-[optimizer]
-kind = "ga"
-population = 8
-generations = 4
-"#;
+const SMALL: &str = include_str!("fixtures/checkpoint-v1/small.toml");
 
 fn bin() -> Command {
     let mut c = Command::cargo_bin("rotorsync").unwrap();
