@@ -1,6 +1,6 @@
 //! Command-line definition (clap derive), kept apart from the work.
 
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 
 /// Consensus formation flight of 6-DoF quadrotor swarms: simulate, check,
@@ -58,32 +58,36 @@ pub enum Command {
         no_tune: bool,
     },
     /// Tune parameters of a scenario with an optimizer (GA, CMA-ES, DE).
-    Tune {
-        /// Tuning file (TOML).
-        file: PathBuf,
-        /// Random seed.
-        #[arg(long)]
-        seed: Option<u64>,
-        /// Optimizer: ga, cmaes or de (overrides the file).
-        #[arg(long)]
-        optimizer: Option<String>,
-        /// Population size (overrides the file).
-        #[arg(long)]
-        population: Option<usize>,
-        /// Number of generations (overrides the file).
-        #[arg(long)]
-        generations: Option<usize>,
-        /// Worker threads (default: all cores). Results do not depend on it.
-        #[arg(long)]
-        threads: Option<usize>,
-        /// Output folder.
-        #[arg(long, default_value = "tuned")]
-        out: PathBuf,
-        /// Resume from the checkpoint in this folder.
-        #[arg(long)]
-        resume: Option<PathBuf>,
-        /// No progress output.
-        #[arg(long)]
-        quiet: bool,
-    },
+    Tune(TuneArgs),
+}
+
+/// Arguments of `rotorsync tune`.
+#[derive(Debug, Args)]
+pub struct TuneArgs {
+    /// Tuning file (TOML).
+    pub file: PathBuf,
+    /// Random seed.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Optimizer: ga, cmaes or de (overrides the file).
+    #[arg(long)]
+    pub optimizer: Option<String>,
+    /// Population size (overrides the file).
+    #[arg(long)]
+    pub population: Option<usize>,
+    /// Number of generations (overrides the file).
+    #[arg(long)]
+    pub generations: Option<usize>,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Output folder.
+    #[arg(long, default_value = "tuned")]
+    pub out: PathBuf,
+    /// Resume from the checkpoint in this folder.
+    #[arg(long)]
+    pub resume: Option<PathBuf>,
+    /// No progress output.
+    #[arg(long)]
+    pub quiet: bool,
 }

@@ -38,27 +38,7 @@ pub fn dispatch(cli: Cli) -> CliResult {
             list,
             no_tune,
         } => reproduce::reproduce(&out, only.as_deref(), list, no_tune),
-        Command::Tune {
-            file,
-            seed,
-            optimizer,
-            population,
-            generations,
-            threads,
-            out,
-            resume,
-            quiet,
-        } => tune::tune(tune::TuneArgs {
-            file,
-            seed,
-            optimizer,
-            population,
-            generations,
-            threads,
-            out,
-            resume,
-            quiet,
-        }),
+        Command::Tune(args) => tune::tune(args),
     }
 }
 

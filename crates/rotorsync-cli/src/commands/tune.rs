@@ -30,18 +30,7 @@ pub const STOP_AFTER_ENV: &str = "ROTORSYNC_TUNE_STOP_AFTER";
 /// Name of the checkpoint file in the output folder.
 pub const CHECKPOINT_FILE: &str = "checkpoint.json";
 
-/// Arguments.
-pub struct TuneArgs {
-    pub file: PathBuf,
-    pub seed: Option<u64>,
-    pub optimizer: Option<String>,
-    pub population: Option<usize>,
-    pub generations: Option<usize>,
-    pub threads: Option<usize>,
-    pub out: PathBuf,
-    pub resume: Option<PathBuf>,
-    pub quiet: bool,
-}
+pub use crate::cli::TuneArgs;
 
 /// Settings of [`run_tuning`]; `Default` is a quiet run of the file's own
 /// settings on all cores without a checkpoint.
