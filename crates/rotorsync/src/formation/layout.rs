@@ -121,11 +121,14 @@ pub enum LayoutError {
     },
 }
 
+/// A parameter's name and value.
+type Named<T> = (&'static str, T);
+
 impl Layout {
     /// Checks the parameters.
     pub fn validate(&self) -> Result<(), LayoutError> {
         // (lengths that must be positive, values that must be finite)
-        let (lengths, values): (&[(&'static str, f64)], &[(&'static str, &[f64])]) = match self {
+        let (lengths, values): (&[Named<f64>], &[Named<&[f64]>]) = match self {
             Layout::Grid {
                 spacing,
                 columns,
