@@ -47,6 +47,10 @@ for f in scenarios/paper/*.toml scenarios/examples/*.toml; do
     bin=$BASE_BIN; [ $which = new ] && bin=$NEW_BIN
     "$bin" run "$f" --out "$work/$which/$name" > /dev/null 2>&1 || true
   done
+  if [ ! -e "$work/base/$name/summary.json" ] && [ -e "$work/new/$name/summary.json" ]; then
+    echo "new: $f (the base build cannot run it; not compared)"
+    continue
+  fi
   n=$((n + 1))
   for out in trace.csv summary.json; do
     a="$work/base/$name/$out" b="$work/new/$name/$out"

@@ -28,6 +28,7 @@ const EXPECTED: &[&str] = &[
     "gyroscopic",
     "printed_variant",
     "per_agent_vehicle",
+    "swarm_grid",
 ];
 
 fn examples_dir() -> PathBuf {

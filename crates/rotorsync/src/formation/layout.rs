@@ -72,6 +72,12 @@ pub enum Layout {
         /// Seed of the draw.
         seed: u64,
     },
+    /// Points given one by one (inline, or the rows of a CSV file with
+    /// columns x, y, altitude, read by the front end).
+    Points {
+        /// `[x, y, h]` per agent [m].
+        points: Vec<[f64; 3]>,
+    },
     /// Uniformly random in a horizontal disc.
     RandomDisc {
         /// Radius [m].
@@ -111,6 +117,17 @@ pub enum LayoutError {
     /// A wedge angle outside (0, 180).
     #[error("`angle_deg` must be in (0, 180), got {0}")]
     WedgeAngle(f64),
+    /// A given point that is not finite.
+    #[error("point {0} is not finite")]
+    PointNotFinite(usize),
+    /// Not one point per agent.
+    #[error("{got} points given for {expected} agents")]
+    PointCount {
+        /// Agents.
+        expected: usize,
+        /// Points given.
+        got: usize,
+    },
     /// A random box with `min` above `max` on an axis.
     #[error("`min` must not exceed `max` on any axis, got min {min:?}, max {max:?}")]
     EmptyBox {
@@ -190,6 +207,12 @@ impl Layout {
             Layout::RandomDisc { radius, center, .. } => {
                 (&[("radius", *radius)], &[("center", center)])
             }
+            Layout::Points { points } => {
+                if let Some(i) = points.iter().position(|p| !p.iter().all(|v| v.is_finite())) {
+                    return Err(LayoutError::PointNotFinite(i));
+                }
+                (&[], &[])
+            }
         };
         for &(field, v) in values {
             if !v.iter().all(|x| x.is_finite()) {
@@ -208,6 +231,15 @@ impl Layout {
     pub fn points(&self, n: usize) -> Result<Vec<[f64; 3]>, LayoutError> {
         self.validate()?;
         let out = match *self {
+            Layout::Points { ref points } => {
+                if points.len() != n {
+                    return Err(LayoutError::PointCount {
+                        expected: n,
+                        got: points.len(),
+                    });
+                }
+                points.clone()
+            }
             Layout::Grid {
                 spacing,
                 columns,

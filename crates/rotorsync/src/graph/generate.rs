@@ -11,14 +11,27 @@
 
 use crate::rng::Stream;
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use serde::{Deserialize, Serialize};
 
 /// Largest team for which [`Generator::Complete`] is generated: N(N − 1)
 /// edges, 10⁶ at this size.
 pub const COMPLETE_MAX: usize = 1000;
 
+/// Which positions the nearest-neighbour graph measures distances between.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NearBy {
+    /// The agents' initial positions.
+    #[default]
+    Initial,
+    /// Their formation offsets ρ (at t = 0): neighbours in the shape to form.
+    Formation,
+}
+
 /// A graph generator. Agents are indexed `0..n`; the root (the leader, or
 /// agent 0 in a leaderless team) is where information starts.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Generator {
     /// The root first, then the others in index order, each receiving from
     /// the one before.
@@ -36,6 +49,9 @@ pub enum Generator {
     Nearest {
         /// In-neighbours per agent.
         k: usize,
+        /// Distances between initial positions or formation offsets.
+        #[serde(default)]
+        by: NearBy,
     },
     /// Each agent (not the leader) receives from `k` distinct random
     /// agents, one of which comes before it in a random order starting at
@@ -190,7 +206,7 @@ impl Generator {
                     }
                 }
             }
-            Generator::Nearest { k } => {
+            Generator::Nearest { k, .. } => {
                 check_k(k, n)?;
                 let pos = match positions {
                     Some(p) if p.len() == n => p,
@@ -348,9 +364,12 @@ mod tests {
         pos.extend((0..50).map(|i| [20.0 + (i % 7) as f64, (i / 7) as f64, 1.0]));
         let n = pos.len();
         for k in [1, 4, 9] {
-            let e = Generator::Nearest { k }
-                .edges(n, Some(0), Some(&pos))
-                .unwrap();
+            let e = Generator::Nearest {
+                k,
+                by: NearBy::Initial,
+            }
+            .edges(n, Some(0), Some(&pos))
+            .unwrap();
             let mut want = Vec::new();
             for i in 1..n {
                 let mut d: Vec<(f64, usize)> = (0..n)
@@ -374,9 +393,12 @@ mod tests {
         let pos: Vec<[f64; 3]> = (0..1600)
             .map(|i| [(i % 40) as f64 * 2.0, (i / 40) as f64 * 2.0, 0.0])
             .collect();
-        let e = Generator::Nearest { k: 4 }
-            .edges(pos.len(), None, Some(&pos))
-            .unwrap();
+        let e = Generator::Nearest {
+            k: 4,
+            by: NearBy::Initial,
+        }
+        .edges(pos.len(), None, Some(&pos))
+        .unwrap();
         assert_eq!(e.len(), 4 * 1600);
         let g = Digraph::from_edges(pos.len(), &e).unwrap();
         // An interior agent receives from its four lattice neighbours.
@@ -389,9 +411,12 @@ mod tests {
     #[test]
     fn nearest_neighbours_of_coincident_agents() {
         let pos = vec![[1.0, 2.0, 3.0]; 200];
-        let e = Generator::Nearest { k: 3 }
-            .edges(pos.len(), Some(0), Some(&pos))
-            .unwrap();
+        let e = Generator::Nearest {
+            k: 3,
+            by: NearBy::Initial,
+        }
+        .edges(pos.len(), Some(0), Some(&pos))
+        .unwrap();
         // All at distance 0: the three lowest other indices.
         assert!(e.contains(&(0, 1, 1.0)) && e.contains(&(2, 1, 1.0)) && e.contains(&(3, 1, 1.0)));
         assert!(e.contains(&(0, 199, 1.0)) && e.contains(&(2, 199, 1.0)));
@@ -403,19 +428,33 @@ mod tests {
         for (generator, n, pos, msg) in [
             (Generator::Chain, 1, None, "at least 2 agents, got 1"),
             (
-                Generator::Nearest { k: 4 },
+                Generator::Nearest {
+                    k: 4,
+                    by: NearBy::Initial,
+                },
                 4,
                 Some(&p[..]),
                 "k = 4 must be",
             ),
             (Generator::RandomIn { k: 0, seed: 1 }, 4, None, "k = 0"),
             (
-                Generator::Nearest { k: 1 },
+                Generator::Nearest {
+                    k: 1,
+                    by: NearBy::Initial,
+                },
                 4,
                 None,
                 "one position per agent (4), got 0",
             ),
-            (Generator::Nearest { k: 1 }, 4, Some(&p[..3]), "got 3"),
+            (
+                Generator::Nearest {
+                    k: 1,
+                    by: NearBy::Initial,
+                },
+                4,
+                Some(&p[..3]),
+                "got 3",
+            ),
             (Generator::Grid { columns: 0 }, 4, None, "at least 1 column"),
             (
                 Generator::Complete,
@@ -429,7 +468,11 @@ mod tests {
         }
         let bad = [[0.0, f64::NAN, 0.0], [0.0; 3], [1.0; 3]];
         assert_eq!(
-            Generator::Nearest { k: 1 }.edges(3, None, Some(&bad)),
+            Generator::Nearest {
+                k: 1,
+                by: NearBy::Initial
+            }
+            .edges(3, None, Some(&bad)),
             Err(GenerateError::NonFinite(0))
         );
     }

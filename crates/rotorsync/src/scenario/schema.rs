@@ -29,6 +29,9 @@ pub struct ScenarioFile {
     /// The agents, in order.
     #[serde(default)]
     pub agents: Vec<AgentSection>,
+    /// Groups of agents from one template, after `agents`, in order.
+    #[serde(default)]
+    pub groups: Vec<GroupSection>,
     /// Exogenous disturbances.
     #[serde(default)]
     pub disturbances: Vec<DisturbanceSection>,
@@ -209,12 +212,47 @@ impl EdgeSection {
     pub const DEFAULT_WEIGHT: f64 = 1.0;
 }
 
-/// `[graph]`: edges or an adjacency matrix, optionally switching in time.
+/// `[[groups]]`: `count` agents from one template.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GroupSection {
+    /// Number of agents (1 ..= [`Self::MAX_COUNT`]).
+    pub count: usize,
+    /// Id pattern: `{i}` is replaced by the member's number.
+    pub id: String,
+    /// Number of the first member (default [`Self::DEFAULT_FIRST`]).
+    pub first: Option<usize>,
+    /// Role of every member (default: from the controller kind).
+    pub role: Option<Role>,
+    /// Vehicle parameters over the file's `[vehicle]`.
+    #[serde(default)]
+    pub vehicle: VehicleOverrides,
+    /// Controller of every member (`kind` and parameters).
+    pub controller: Option<toml::Table>,
+    /// Initial positions `[x, y, altitude]`.
+    pub initial: crate::formation::layout::Layout,
+    /// Initial yaw ψ of every member [rad] (default 0).
+    pub psi: Option<f64>,
+    /// Formation offsets ρ_x, ρ_y, ρ_h (ρ_ψ = 0); none: all zero.
+    pub formation: Option<crate::formation::layout::Layout>,
+}
+
+impl GroupSection {
+    /// Default `first`.
+    pub const DEFAULT_FIRST: usize = 1;
+    /// Largest `count`.
+    pub const MAX_COUNT: usize = 1_000_000;
+}
+
+/// `[graph]`: edges (written and/or generated) or an adjacency matrix,
+/// optionally switching in time.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GraphSection {
     /// Edge list.
     pub edges: Option<Vec<EdgeSection>>,
+    /// Generated edges, combined with `edges`.
+    pub generate: Option<crate::graph::generate::Generator>,
     /// Adjacency matrix a_ij (row i lists what agent i receives), agents in file order.
     pub adjacency: Option<Vec<Vec<f64>>>,
     /// Switching topology: graphs that take over at given times.
@@ -230,6 +268,8 @@ pub struct GraphSwitch {
     pub t: f64,
     /// Edge list.
     pub edges: Option<Vec<EdgeSection>>,
+    /// Generated edges, combined with `edges`.
+    pub generate: Option<crate::graph::generate::Generator>,
     /// Adjacency matrix.
     pub adjacency: Option<Vec<Vec<f64>>>,
 }

@@ -8,6 +8,7 @@ use crate::control::registry::check_gains;
 use crate::control::{ConsensusGains, ParseContext};
 use crate::formation::{FormationFrame, FormationLaw, Offsets};
 use crate::graph::Digraph;
+use crate::graph::generate::{Generator, NearBy};
 use crate::integrate::{Dopri5Settings, IntegratorKind};
 use crate::metrics::MetricsSettings;
 use crate::model::wind::{Disturbance, WindShape};
@@ -144,12 +145,12 @@ fn apply_vehicle(v: &mut Vehicle, o: &schema::VehicleOverrides) {
 /// Agent ids → position in file order, filled once while the agents are
 /// read (which is also where a duplicate is found); graph edges, the graph
 /// schedule and disturbances look ids up here in O(1).
-struct AgentIds<'f>(HashMap<&'f str, usize>);
+struct AgentIds(HashMap<String, usize>);
 
-impl<'f> AgentIds<'f> {
+impl AgentIds {
     /// Adds `id` at position `i`; false if it is already there.
-    fn insert(&mut self, id: &'f str, i: usize) -> bool {
-        match self.0.entry(id) {
+    fn insert(&mut self, id: &str, i: usize) -> bool {
+        match self.0.entry(id.to_string()) {
             std::collections::hash_map::Entry::Occupied(_) => false,
             std::collections::hash_map::Entry::Vacant(slot) => {
                 slot.insert(i);
@@ -202,7 +203,7 @@ impl Scenario {
 
     fn from_file(f: ScenarioFile, default_name: &str) -> Result<Scenario, ScenarioError> {
         let sim = sim_settings(&f.sim)?;
-        let (mut agents, ids, leader) = agents(&f.agents, &f.vehicle, f.consensus.as_ref(), &sim)?;
+        let (mut agents, ids, leader) = agents(&f, &sim)?;
         disturbances(&f.disturbances, &ids, &mut agents)?;
         let graphs = graphs(f.graph.as_ref(), &ids, &agents, leader)?;
         let (formation_frame, formation_law) = formation(f.formation.as_ref());
@@ -312,34 +313,31 @@ fn consensus_gains(table: Option<&toml::Table>) -> Result<ConsensusGains, Scenar
     Ok(gains)
 }
 
-/// `[[agents]]` in file order, with the id index and the leader's position.
-/// The file's `[vehicle]` and `[consensus]` are read here, after the check
-/// that there is an agent at all.
-fn agents<'f>(
-    list: &'f [schema::AgentSection],
-    file_vehicle: &schema::VehicleOverrides,
-    consensus: Option<&toml::Table>,
+/// `[[agents]]` in file order, then the members of each `[[groups]]`, with
+/// the id index and the leader's position. The file's `[vehicle]` and
+/// `[consensus]` are read here, after the check that there is an agent at
+/// all.
+fn agents(
+    f: &ScenarioFile,
     sim: &SimSettings,
-) -> Result<(Vec<AgentSpec>, AgentIds<'f>, Option<usize>), ScenarioError> {
-    if list.is_empty() {
+) -> Result<(Vec<AgentSpec>, AgentIds, Option<usize>), ScenarioError> {
+    let (list, groups) = (&f.agents, &f.groups);
+    if list.is_empty() && groups.is_empty() {
         return Err(ScenarioError::field(
             "agents",
             "no agents: add at least one [[agents]] table",
         ));
     }
     let ctx = AgentContext {
-        vehicle: vehicle(&Vehicle::paper(), file_vehicle, "vehicle")?,
-        gains: consensus_gains(consensus)?,
+        vehicle: vehicle(&Vehicle::paper(), &f.vehicle, "vehicle")?,
+        gains: consensus_gains(f.consensus.as_ref())?,
         max_tilt: sim.bounds.max_tilt,
         dtc: sim.dt * sim.control_every as f64,
     };
     let mut ids = AgentIds(HashMap::with_capacity(list.len()));
     let mut agents: Vec<AgentSpec> = Vec::with_capacity(list.len());
     let mut leader: Option<usize> = None;
-    for (i, a) in list.iter().enumerate() {
-        let p = format!("agents[{i}]");
-        agent_id(&a.id, i, &p, &mut ids)?;
-        let spec = agent(a, &p, &ctx)?;
+    let mut push = |spec: AgentSpec, p: &str, agents: &mut Vec<AgentSpec>| {
         if spec.role == Role::Leader {
             if let Some(l) = leader {
                 return Err(ScenarioError::field(
@@ -347,26 +345,113 @@ fn agents<'f>(
                     format!("a second leader: `{}` is already the leader", agents[l].id),
                 ));
             }
-            leader = Some(i);
+            leader = Some(agents.len());
         }
         agents.push(spec);
+        Ok(())
+    };
+    for (i, a) in list.iter().enumerate() {
+        let p = format!("agents[{i}]");
+        // The id is checked before the rest of the agent.
+        agent_id_form(&a.id, &p)?;
+        agent_id(&a.id, i, &p, &mut ids)?;
+        let spec = agent(a, &p, &ctx)?;
+        push(spec, &p, &mut agents)?;
+    }
+    for (k, g) in groups.iter().enumerate() {
+        let p = format!("groups[{k}]");
+        for spec in group(g, &p, &ctx)? {
+            agent_id(&spec.id, agents.len(), &p, &mut ids)?;
+            push(spec, &p, &mut agents)?;
+        }
     }
     Ok((agents, ids, leader))
 }
 
-/// An agent's `id`: usable in trace columns and paths, and not used before.
-fn agent_id<'f>(
-    id: &'f str,
-    i: usize,
+/// The members of one `[[groups]]` table at path `p`.
+fn group(
+    g: &schema::GroupSection,
     p: &str,
-    ids: &mut AgentIds<'f>,
-) -> Result<(), ScenarioError> {
+    ctx: &AgentContext,
+) -> Result<Vec<AgentSpec>, ScenarioError> {
+    use schema::GroupSection as G;
+    if !(1..=G::MAX_COUNT).contains(&g.count) {
+        return Err(ScenarioError::field(
+            format!("{p}.count"),
+            format!("must be in 1..={}, got {}", G::MAX_COUNT, g.count),
+        ));
+    }
+    if g.count > 1 && !g.id.contains("{i}") {
+        return Err(ScenarioError::field(
+            format!("{p}.id"),
+            format!(
+                "`{}` needs `{{i}}` (the member's number) for {} agents",
+                g.id, g.count
+            ),
+        ));
+    }
+    let first = g.first.unwrap_or(G::DEFAULT_FIRST);
+    let last = first
+        .checked_add(g.count - 1)
+        .ok_or_else(|| ScenarioError::field(format!("{p}.first"), "first + count overflows"))?;
+    agent_id_form(&g.id.replace("{i}", &last.to_string()), p)?;
+    let psi = g.psi.unwrap_or(0.0);
+    if !psi.is_finite() {
+        return Err(ScenarioError::field(format!("{p}.psi"), "must be finite"));
+    }
+    let layout = |l: &crate::formation::layout::Layout, key: &str| {
+        l.points(g.count)
+            .map_err(|e| ScenarioError::field(format!("{p}.{key}"), e.to_string()))
+    };
+    let starts = layout(&g.initial, "initial")?;
+    let shape = g
+        .formation
+        .as_ref()
+        .map(|l| layout(l, "formation"))
+        .transpose()?;
+    let vehicle = vehicle(&ctx.vehicle, &g.vehicle, &format!("{p}.vehicle"))?;
+    let controller = controller_spec(&g.controller, &format!("{p}.controller"), ctx)?;
+    let role = role(g.role, &controller, p)?;
+    let mut out = Vec::with_capacity(g.count);
+    for (m, s) in starts.iter().enumerate() {
+        let mut initial = [0.0; 12];
+        (initial[0], initial[1], initial[2], initial[5]) = (s[0], s[1], -s[2], psi);
+        let offsets = match &shape {
+            Some(rho) => Offsets {
+                x: Formula::constant(rho[m][0]),
+                y: Formula::constant(rho[m][1]),
+                altitude: Formula::constant(rho[m][2]),
+                psi: Formula::constant(0.0),
+            },
+            None => Offsets::default(),
+        };
+        out.push(AgentSpec {
+            id: g.id.replace("{i}", &(first + m).to_string()),
+            role,
+            vehicle: vehicle.clone(),
+            initial,
+            controller: controller.clone(),
+            offsets,
+            disturbances: Vec::new(),
+        });
+    }
+    Ok(out)
+}
+
+/// An id usable in trace columns and paths: non-empty, no '.', ',', spaces
+/// or quotes.
+fn agent_id_form(id: &str, p: &str) -> Result<(), ScenarioError> {
     if id.is_empty() || id.contains(['.', ',', ' ', '"']) {
         return Err(ScenarioError::field(
             format!("{p}.id"),
             format!("`{id}` is not a usable id (non-empty, no '.', ',', spaces or quotes)"),
         ));
     }
+    Ok(())
+}
+
+/// An agent's `id`, not used before.
+fn agent_id(id: &str, i: usize, p: &str, ids: &mut AgentIds) -> Result<(), ScenarioError> {
     if !ids.insert(id, i) {
         return Err(ScenarioError::field(
             format!("{p}.id"),
@@ -563,7 +648,14 @@ fn graphs(
 ) -> Result<Vec<(f64, Digraph)>, ScenarioError> {
     let has_followers = agents.iter().any(|a| a.role == Role::Follower);
     let graphs = match g {
-        Some(g) => graph_schedule(g, ids)?,
+        Some(g) => graph_schedule(
+            g,
+            &GraphContext {
+                ids,
+                agents,
+                leader,
+            },
+        )?,
         None if has_followers => {
             return Err(ScenarioError::field(
                 "graph",
@@ -588,10 +680,13 @@ fn graphs(
 /// The graph from t = 0 and each scheduled one, switch times increasing.
 fn graph_schedule(
     g: &schema::GraphSection,
-    ids: &AgentIds,
+    cx: &GraphContext,
 ) -> Result<Vec<(f64, Digraph)>, ScenarioError> {
     let mut graphs = Vec::with_capacity(1 + g.schedule.len());
-    graphs.push((0.0, build_graph(&g.edges, &g.adjacency, ids, "graph")?));
+    graphs.push((
+        0.0,
+        build_graph(&g.edges, &g.adjacency, &g.generate, cx, "graph")?,
+    ));
     let mut last_t = 0.0;
     for (k, s) in g.schedule.iter().enumerate() {
         let p = format!("graph.schedule[{k}]");
@@ -605,26 +700,41 @@ fn graph_schedule(
             ));
         }
         last_t = s.t;
-        graphs.push((s.t, build_graph(&s.edges, &s.adjacency, ids, &p)?));
+        graphs.push((
+            s.t,
+            build_graph(&s.edges, &s.adjacency, &s.generate, cx, &p)?,
+        ));
     }
     Ok(graphs)
 }
 
-/// One graph at path `field`: exactly one of `edges` and `adjacency`.
+/// What building a graph needs from the agents.
+struct GraphContext<'a> {
+    ids: &'a AgentIds,
+    agents: &'a [AgentSpec],
+    leader: Option<usize>,
+}
+
+/// One graph at path `field`: `edges` and/or `generate`, or `adjacency`.
 fn build_graph(
     edges: &Option<Vec<schema::EdgeSection>>,
     adjacency: &Option<Vec<Vec<f64>>>,
-    ids: &AgentIds,
+    generate: &Option<Generator>,
+    cx: &GraphContext,
     field: &str,
 ) -> Result<Digraph, ScenarioError> {
-    let n = ids.len();
-    match (edges, adjacency) {
-        (Some(_), Some(_)) => Err(ScenarioError::field(
+    let n = cx.ids.len();
+    match (edges, adjacency, generate) {
+        (Some(_), Some(_), _) => Err(ScenarioError::field(
             field,
             "give either `edges` or `adjacency`, not both",
         )),
-        (None, None) => Err(ScenarioError::field(field, "needs `edges` or `adjacency`")),
-        (None, Some(rows)) => {
+        (None, Some(_), Some(_)) => Err(ScenarioError::field(
+            field,
+            "`generate` combines with `edges`, not with `adjacency`",
+        )),
+        (None, None, None) => Err(ScenarioError::field(field, "needs `edges` or `adjacency`")),
+        (None, Some(rows), None) => {
             if rows.len() != n {
                 return Err(ScenarioError::field(
                     format!("{field}.adjacency"),
@@ -634,16 +744,52 @@ fn build_graph(
             Digraph::from_adjacency(rows)
                 .map_err(|e| ScenarioError::field(format!("{field}.adjacency"), e.to_string()))
         }
-        (Some(list), None) => {
+        (list, None, generator) => {
             let find = |id: &str, f: String| {
-                ids.get(id)
+                cx.ids
+                    .get(id)
                     .ok_or_else(|| ScenarioError::field(f, format!("unknown agent `{id}`")))
             };
-            let mut triples = Vec::with_capacity(list.len());
-            for (k, e) in list.iter().enumerate() {
+            // Generated edges first; a written edge between the same two
+            // agents then sets that edge's weight.
+            let mut triples = match generator {
+                None => Vec::new(),
+                Some(generator) => {
+                    let positions: Option<Vec<[f64; 3]>> = match generator {
+                        Generator::Nearest { by, .. } => Some(
+                            cx.agents
+                                .iter()
+                                .map(|a| match by {
+                                    NearBy::Initial => [a.initial[0], a.initial[1], -a.initial[2]],
+                                    NearBy::Formation => {
+                                        let r = a.offsets.eval(0.0, 0.0);
+                                        [r[0], r[1], r[2]]
+                                    }
+                                })
+                                .collect(),
+                        ),
+                        _ => None,
+                    };
+                    generator
+                        .edges(n, cx.leader, positions.as_deref())
+                        .map_err(|e| {
+                            ScenarioError::field(format!("{field}.generate"), e.to_string())
+                        })?
+                }
+            };
+            let generated: HashMap<(usize, usize), usize> = triples
+                .iter()
+                .enumerate()
+                .map(|(k, &(from, to, _))| ((from, to), k))
+                .collect();
+            for (k, e) in list.as_deref().unwrap_or_default().iter().enumerate() {
                 let from = find(&e.from, format!("{field}.edges[{k}].from"))?;
                 let to = find(&e.to, format!("{field}.edges[{k}].to"))?;
-                triples.push((from, to, e.weight.unwrap_or(EdgeSection::DEFAULT_WEIGHT)));
+                let w = e.weight.unwrap_or(EdgeSection::DEFAULT_WEIGHT);
+                match generated.get(&(from, to)) {
+                    Some(&g) => triples[g].2 = w,
+                    None => triples.push((from, to, w)),
+                }
             }
             Digraph::from_edges(n, &triples)
                 .map_err(|e| ScenarioError::field(format!("{field}.edges"), e.to_string()))
@@ -669,12 +815,17 @@ fn spanning_tree(
                 .map(|i| agents[i].id.as_str())
                 .collect();
             if !missing.is_empty() {
+                const SHOWN: usize = 10;
+                let more = missing.len().saturating_sub(SHOWN);
+                let mut missing = missing[..missing.len().min(SHOWN)].join(", ");
+                if more > 0 {
+                    missing += &format!(" and {more} more");
+                }
                 return Err(ScenarioError::field(
                     field,
                     format!(
                         "no directed spanning tree from the leader `{}` at t = {t}: follower(s) {} receive nothing from it",
-                        agents[l].id,
-                        missing.join(", ")
+                        agents[l].id, missing
                     ),
                 ));
             }
