@@ -1,9 +1,11 @@
 //! A metric named by its dotted path in `summary.json`'s `metrics`
 //! (`consensus.x.time`, `pairs.L-F1.altitude.ise`, `demands.F1.max_torque.2`,
-//! `formation.max_error`, `opi`), resolved once against a scenario's metrics
+//! `formation.max_error`, `separation.min_distance`, `opi`), resolved once against a scenario's metrics
 //! into a [`MetricKey`] that reads the number straight from [`Metrics`].
 
-use super::{ConsensusMetric, DemandMetrics, ErrorIntegrals, FormationMetric, Metrics};
+use super::{
+    ConsensusMetric, DemandMetrics, ErrorIntegrals, FormationMetric, Metrics, SeparationMetric,
+};
 use crate::channel::Channel;
 
 /// A resolved metric path.
@@ -29,6 +31,8 @@ pub enum MetricKey {
     },
     /// `formation.<field>`.
     Formation(fn(&FormationMetric) -> f64),
+    /// `separation.<field>`.
+    Separation(fn(&SeparationMetric) -> Option<f64>),
     /// `demands.<id>.<field>[.<axis>]`.
     Demand {
         /// Agent id.
@@ -54,6 +58,14 @@ const FORMATION: [Field<FormationMetric, f64>; 3] = [
     ("settle_time", |f| f.settle_time),
     ("max_error", |f| f.max_error),
     ("rms_error", |f| f.rms_error),
+];
+
+const SEPARATION: [Field<SeparationMetric, Option<f64>>; 5] = [
+    ("min_distance", |s| s.min_distance),
+    ("time", |s| s.time),
+    ("radius", |s| s.radius),
+    ("close_approaches", |s| Some(s.close_approaches as f64)),
+    ("checks", |s| Some(s.checks as f64)),
 ];
 
 const DEMANDS: [Field<DemandMetrics, f64>; 8] = [
@@ -104,6 +116,9 @@ impl MetricKey {
                 field: field(&CONSENSUS, f).ok_or_else(unsupported)?,
             },
             ["formation", f] => MetricKey::Formation(field(&FORMATION, f).ok_or_else(unsupported)?),
+            ["separation", f] => {
+                MetricKey::Separation(field(&SEPARATION, f).ok_or_else(unsupported)?)
+            }
             ["demands", id, rest @ ..] => MetricKey::Demand {
                 agent: id.to_string(),
                 field: field(&DEMANDS, &rest.join(".")).ok_or_else(unsupported)?,
@@ -140,6 +155,11 @@ impl MetricKey {
                 .as_ref()
                 .map(|v| finite(f(v)))
                 .ok_or_else(|| "`formation` is not available in this scenario".to_string()),
+            MetricKey::Separation(f) => m
+                .separation
+                .as_ref()
+                .map(|v| f(v).and_then(finite))
+                .ok_or_else(|| "`separation` is not available (fewer than two agents)".to_string()),
             MetricKey::Demand { agent, field } => m
                 .demands
                 .get(agent)

@@ -4,11 +4,16 @@
 //! * per channel (x, y, altitude h, ψ) and per pair of team agents, the
 //!   integrals of the pairwise error e = (κ_a − ρ_a) − (κ_b − ρ_b): IAE
 //!   ∫|e|dt (the paper's "ITAE", Eq. 33), true ITAE ∫t|e|dt and ISE ∫e²dt,
-//!   by the trapezoid rule;
+//!   by the trapezoid rule; the pairs are all pairs of the team, the
+//!   communication graph's edges or each agent with the leader
+//!   ([`PairMode`]);
 //! * the OPI of Eq. (33) from the IAE table ([`opi`]);
 //! * consensus time per channel: the earliest t after which every pairwise
 //!   error stays below a tolerance (a fraction of the initial spread, with
-//!   an absolute floor);
+//!   an absolute floor); the spread, the largest pairwise |e| over the whole
+//!   team, is max − min of κ − ρ (O(N), bit-identical to the pairwise maximum);
+//! * the minimum separation between two agents and the close approaches
+//!   ([`separation`]);
 //! * formation error: largest and RMS distance between each follower's
 //!   position relative to the reference agent and the desired one, after a
 //!   settle time;
@@ -16,11 +21,110 @@
 
 pub mod key;
 pub mod opi;
+pub mod separation;
 
 pub use key::MetricKey;
+pub use separation::SeparationMetric;
 
 use crate::channel::{Channel, PerChannel};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
+
+/// Which pairs of team agents the pair integrals (and the OPI) are taken
+/// over (`[metrics] pairs`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PairMode {
+    /// Every pair of the team, `(0,1), (0,2), …, (1,2), …` (Table 8, Eq. 33):
+    /// N(N−1)/2 pairs.
+    All,
+    /// The communication graph's edges between team agents, each unordered
+    /// pair once, in the order of [`PairMode::All`]; with a switching schedule,
+    /// the edges of every graph of it.
+    Edges,
+    /// Each team agent with the first (the leader; leaderless: the reference
+    /// agent): N − 1 pairs, the first N − 1 of [`PairMode::All`].
+    Leader,
+}
+
+impl PairMode {
+    /// Without `[metrics] pairs`, "all" up to this many team agents, "leader" beyond.
+    pub const DEFAULT_ALL_MAX: usize = 32;
+    /// An explicit "all" is refused beyond this many team agents (≈ 2·10⁶ pairs).
+    pub const ALL_MAX: usize = 2000;
+
+    /// The mode for a team of `team` agents: `requested`, or the default;
+    /// an explicit "all" beyond [`PairMode::ALL_MAX`] is refused.
+    pub fn resolve(requested: Option<PairMode>, team: usize) -> Result<PairMode, String> {
+        match requested {
+            None if team <= Self::DEFAULT_ALL_MAX => Ok(PairMode::All),
+            None => Ok(PairMode::Leader),
+            Some(PairMode::All) if team > Self::ALL_MAX => Err(format!(
+                "\"all\" is {} pairs for {team} team agents, more than the {} agents \"all\" allows (use \"edges\" or \"leader\")",
+                team * (team - 1) / 2,
+                Self::ALL_MAX
+            )),
+            Some(m) => Ok(m),
+        }
+    }
+}
+
+/// The agents whose pairs are measured: the leader first, then the
+/// followers in file order; with fewer than two, all agents.
+pub fn team_of(leader: Option<usize>, roles: &[crate::scenario::Role]) -> Vec<usize> {
+    let mut team: Vec<usize> = leader.into_iter().collect();
+    team.extend((0..roles.len()).filter(|&i| roles[i] == crate::scenario::Role::Follower));
+    if team.len() < 2 {
+        team = (0..roles.len()).collect();
+    }
+    team
+}
+
+/// The pairs `(a, b)` (agent indices, `a` before `b` in `team`) of `mode`
+/// for `team` among `n_agents`; `edges` are `(from, to)` graph edges, used
+/// by [`PairMode::Edges`].
+pub fn team_pairs(
+    mode: PairMode,
+    team: &[usize],
+    n_agents: usize,
+    edges: &[(usize, usize)],
+) -> Vec<(usize, usize)> {
+    match mode {
+        PairMode::All => (0..team.len())
+            .flat_map(|a| (a + 1..team.len()).map(move |b| (team[a], team[b])))
+            .collect(),
+        PairMode::Leader => team.iter().skip(1).map(|&b| (team[0], b)).collect(),
+        PairMode::Edges => {
+            let mut at = vec![usize::MAX; n_agents];
+            for (k, &a) in team.iter().enumerate() {
+                at[a] = k;
+            }
+            let mut p: Vec<(usize, usize)> = edges
+                .iter()
+                .map(|&(j, i)| (at[j], at[i]))
+                .filter(|&(a, b)| a != usize::MAX && b != usize::MAX && a != b)
+                .map(|(a, b)| (a.min(b), a.max(b)))
+                .collect();
+            p.sort_unstable();
+            p.dedup();
+            p.into_iter().map(|(a, b)| (team[a], team[b])).collect()
+        }
+    }
+}
+
+/// The number of pairs of `mode` (as [`team_pairs`] lists them).
+pub fn pair_count(
+    mode: PairMode,
+    team: &[usize],
+    n_agents: usize,
+    edges: &[(usize, usize)],
+) -> usize {
+    let t = team.len();
+    match mode {
+        PairMode::All => t * t.saturating_sub(1) / 2,
+        PairMode::Leader => t.saturating_sub(1),
+        PairMode::Edges => team_pairs(mode, team, n_agents, edges).len(),
+    }
+}
 
 /// Settings of the metrics (`[metrics]`).
 #[derive(Clone, Debug, PartialEq)]
@@ -33,6 +137,13 @@ pub struct MetricsSettings {
     pub settle_time: f64,
     /// OPI weights (Eq. 33).
     pub opi: opi::OpiWeights,
+    /// Pairs of the pair integrals and the OPI (resolved: never a default).
+    pub pairs: PairMode,
+    /// Graph edges `(from, to)` of every graph of the schedule, for
+    /// [`PairMode::Edges`] (empty otherwise).
+    pub edges: Vec<(usize, usize)>,
+    /// Close-approach radius [m] of the separation metric (`None`: not counted).
+    pub separation_radius: Option<f64>,
 }
 
 /// Integrals of one pairwise error signal.
@@ -128,6 +239,8 @@ pub struct Metrics {
     pub formation: Option<FormationMetric>,
     /// Per-agent actuator demands, by id.
     pub demands: std::collections::BTreeMap<String, DemandMetrics>,
+    /// Minimum separation and close approaches (null with fewer than two agents).
+    pub separation: Option<SeparationMetric>,
 }
 
 fn empty_map_if_none<S: serde::Serializer>(
@@ -160,9 +273,14 @@ impl Metrics {
 pub struct MetricsAccumulator {
     settings: MetricsSettings,
     team: Vec<usize>,
+    /// Pairs (agent indices).
     pairs: Vec<(usize, usize)>,
     ints: Vec<[ErrorIntegrals; 4]>,
+    /// Pair errors at the previous sample.
     prev: Vec<[f64; 4]>,
+    /// κ − ρ per agent at this sample (not kept in `PairMode::All`).
+    cur: Vec<[f64; 4]>,
+    separation: separation::Separation,
     prev_t: f64,
     started: bool,
     tol: [f64; 4],
@@ -181,25 +299,26 @@ pub struct MetricsAccumulator {
 impl MetricsAccumulator {
     /// `team` lists the agents whose pairs are measured (leader first);
     /// `reference` is the agent formation errors are measured against.
+    /// Storage is O(N + pairs of the mode).
     pub fn new(
         settings: MetricsSettings,
         team: Vec<usize>,
         reference: Option<usize>,
         n_agents: usize,
     ) -> Self {
-        let mut pairs = Vec::new();
-        for a in 0..team.len() {
-            for b in a + 1..team.len() {
-                pairs.push((team[a], team[b]));
-            }
-        }
+        let pairs = team_pairs(settings.pairs, &team, n_agents, &settings.edges);
         let np = pairs.len();
+        // "all" takes the spread from its pair loop; the others need κ − ρ per agent.
+        let nc = if settings.pairs == PairMode::All { 0 } else { n_agents };
+        let separation = separation::Separation::new(n_agents, settings.separation_radius);
         MetricsAccumulator {
             settings,
             team,
             pairs,
             ints: vec![[ErrorIntegrals::default(); 4]; np],
             prev: vec![[0.0; 4]; np],
+            cur: vec![[0.0; 4]; nc],
+            separation,
             prev_t: 0.0,
             started: false,
             tol: [0.0; 4],
@@ -230,23 +349,54 @@ impl MetricsAccumulator {
     #[inline]
     #[allow(clippy::needless_range_loop)] // per-channel arrays indexed in parallel
     pub fn sample(&mut self, t: f64, team: &[crate::control::ChannelSample]) {
-        let mut spread = [0.0_f64; 4];
-        let dt = t - self.prev_t;
-        for (k, &(a, b)) in self.pairs.iter().enumerate() {
-            let (sa, sb) = (&team[a], &team[b]);
-            for c in 0..4 {
-                let e = (sa.q[c] - sa.rho[c]) - (sb.q[c] - sb.rho[c]);
-                spread[c] = spread[c].max(e.abs());
-                if self.started {
-                    let ep = self.prev[k][c];
-                    let i = &mut self.ints[k][c];
-                    i.iae += 0.5 * dt * (ep.abs() + e.abs());
-                    i.itae += 0.5 * dt * (self.prev_t * ep.abs() + t * e.abs());
-                    i.ise += 0.5 * dt * (ep * ep + e * e);
-                }
-                self.prev[k][c] = e;
-            }
+        let (dt, prev_t, started) = (t - self.prev_t, self.prev_t, self.started);
+        // One pair's trapezoid step from its previous errors `prev` to `e`.
+        #[inline(always)]
+        fn step(ints: &mut ErrorIntegrals, ep: f64, e: f64, dt: f64, prev_t: f64, t: f64) {
+            ints.iae += 0.5 * dt * (ep.abs() + e.abs());
+            ints.itae += 0.5 * dt * (prev_t * ep.abs() + t * e.abs());
+            ints.ise += 0.5 * dt * (ep * ep + e * e);
         }
+        let pairs = self
+            .pairs
+            .iter()
+            .zip(self.ints.iter_mut())
+            .zip(self.prev.iter_mut());
+        let spread = if self.settings.pairs == PairMode::All {
+            // The pair loop visits every pair: the largest |e| is the spread
+            // (equal, bit for bit, to the extremes' `team_spread`).
+            let mut spread = [0.0_f64; 4];
+            for ((&(a, b), ints), prev) in pairs {
+                let (sa, sb) = (&team[a], &team[b]);
+                for c in 0..4 {
+                    let e = (sa.q[c] - sa.rho[c]) - (sb.q[c] - sb.rho[c]);
+                    spread[c] = spread[c].max(e.abs());
+                    if started {
+                        step(&mut ints[c], prev[c], e, dt, prev_t, t);
+                    }
+                    prev[c] = e;
+                }
+            }
+            spread
+        } else {
+            for &a in &self.team {
+                let s = &team[a];
+                self.cur[a] = std::array::from_fn(|c| s.q[c] - s.rho[c]);
+            }
+            for ((&(a, b), ints), prev) in pairs {
+                let (da, db) = (&self.cur[a], &self.cur[b]);
+                for c in 0..4 {
+                    let e = da[c] - db[c];
+                    if started {
+                        step(&mut ints[c], prev[c], e, dt, prev_t, t);
+                    }
+                    prev[c] = e;
+                }
+            }
+            team_spread(self.team.iter().map(|&a| &self.cur[a]))
+        };
+        self.separation
+            .check(t, |i| [team[i].q[0], team[i].q[1], team[i].q[2]]);
         if !self.started {
             self.spread0 = spread;
             for c in 0..4 {
@@ -324,7 +474,7 @@ impl MetricsAccumulator {
                 psi: i[3],
             })
             .collect();
-        let consensus = (!self.pairs.is_empty()).then(|| {
+        let consensus = (self.team.len() >= 2).then(|| {
             PerChannel::from_fn(|ch| {
                 let c = ch.index();
                 let time = if self.final_spread[c] > self.tol[c] {
@@ -377,6 +527,43 @@ impl MetricsAccumulator {
             consensus,
             formation,
             demands,
+            separation: self.separation.finish(ids),
         }
     }
+}
+
+/// The spread per channel of a team whose κ − ρ values are `d`: the
+/// largest pairwise |d_a − d_b|, in O(N) from the extremes. For two agents
+/// |fl(d_a − d_b)| = fl(max − min) of the two (rounding is symmetric), and
+/// rounding is monotone, so fl(hi − lo) is the largest pairwise value, bit
+/// for bit. As the pairwise maximum (from +0, `f64::max` skipping NaN) this
+/// skips NaN agents and gives +0 without a positive difference (fewer than
+/// two agents, all equal, ∞ − ∞).
+pub fn team_spread<'a>(d: impl Iterator<Item = &'a [f64; 4]>) -> [f64; 4] {
+    let mut hi = [f64::NEG_INFINITY; 4];
+    let mut lo = [f64::INFINITY; 4];
+    for v in d {
+        for c in 0..4 {
+            hi[c] = hi[c].max(v[c]);
+            lo[c] = lo[c].min(v[c]);
+        }
+    }
+    std::array::from_fn(|c| {
+        let s = hi[c] - lo[c];
+        if s > 0.0 { s } else { 0.0 }
+    })
+}
+
+/// The spread as the paper's all-pairs loop takes it: the largest |e| over
+/// the pairs (the reference [`team_spread`] equals).
+pub fn pairwise_spread(d: &[[f64; 4]]) -> [f64; 4] {
+    let mut spread = [0.0_f64; 4];
+    for a in 0..d.len() {
+        for b in a + 1..d.len() {
+            for c in 0..4 {
+                spread[c] = spread[c].max((d[a][c] - d[b][c]).abs());
+            }
+        }
+    }
+    spread
 }

@@ -229,4 +229,10 @@ pub struct MetricsSection {
     pub settle_time: Option<f64>,
     /// OPI weights of Eq. (33).
     pub opi: Option<crate::metrics::opi::OpiWeights>,
+    /// Pairs of the pair integrals and the OPI: "all", "edges" or "leader"
+    /// (default "all" up to 32 team agents, "leader" beyond).
+    pub pairs: Option<crate::metrics::PairMode>,
+    /// Close-approach radius of the separation metric [m] (default 2·l, the
+    /// largest arm length of the agents' vehicles; 0 turns the count off).
+    pub separation_radius: Option<f64>,
 }

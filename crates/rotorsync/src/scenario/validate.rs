@@ -504,12 +504,33 @@ impl Scenario {
 
         let form = f.formation.clone().unwrap_or_default();
         let ms = f.metrics.clone().unwrap_or_default();
-        let team = agents.iter().filter(|a| a.role != Role::Solo).count();
-        let team = if team < 2 { agents.len() } else { team };
+        let roles: Vec<Role> = agents.iter().map(|a| a.role).collect();
+        let team = crate::metrics::team_of(leader, &roles);
+        let pairs = crate::metrics::PairMode::resolve(ms.pairs, team.len())
+            .map_err(|e| ScenarioError::field("metrics.pairs", e))?;
+        let edges: Vec<(usize, usize)> = match pairs {
+            crate::metrics::PairMode::Edges => graphs
+                .iter()
+                .flat_map(|(_, g)| g.edges().map(|(j, i, _)| (j, i)))
+                .collect(),
+            _ => Vec::new(),
+        };
         if let Some(w) = &ms.opi {
-            w.validate(team * (team - 1) / 2)
+            w.validate(crate::metrics::pair_count(pairs, &team, agents.len(), &edges))
                 .map_err(|e| ScenarioError::field("metrics.opi", e.to_string()))?;
         }
+        let separation_radius = match ms.separation_radius {
+            None => Some(2.0 * agents.iter().map(|a| a.vehicle.l).fold(0.0, f64::max))
+                .filter(|r| *r > 0.0),
+            Some(r) if r.is_finite() && r > 0.0 => Some(r),
+            Some(r) if r == 0.0 => None,
+            Some(r) => {
+                return Err(ScenarioError::field(
+                    "metrics.separation_radius",
+                    format!("must be >= 0 (0: off), got {r}"),
+                ));
+            }
+        };
         if let Some(s) = ms.settle_time
             && !(s.is_finite() && s >= 0.0)
         {
@@ -529,6 +550,9 @@ impl Scenario {
             )?,
             settle_time: ms.settle_time.unwrap_or(0.2 * sim.t_final),
             opi: ms.opi.unwrap_or_default(),
+            pairs,
+            edges,
+            separation_radius,
         };
         Ok(Scenario {
             name: f.name.unwrap_or_else(|| default_name.to_string()),

@@ -1,0 +1,459 @@
+//! Safety: the minimum separation between any two agents over the run (3-D
+//! distance between the positions x, y, h), when and which pair, and the
+//! close approaches below a radius, checked at every control instant.
+//!
+//! Exactness: every distance is `√(dx² + dy² + dh²)` of `dx = x_a − x_b`
+//! for `a < b` (file order), the same expression the all-pairs loop uses, and
+//! the minimum is compared on the squared distance with ties broken by the
+//! pair `(a, b)` in lexicographic order and over time by the first check
+//! reaching it. So the tracker reports exactly what the all-pairs loop
+//! reports: value, pair and time ([`Separation`] has a brute-force path for
+//! small teams, which is that loop).
+//!
+//! Large teams use a uniform grid hashed into `2N` buckets (a counting sort
+//! per check, no allocation): with cells of side `T·(1 + 1/512)` every pair
+//! closer than `T` lies in the same or an adjacent cell (the margin covers
+//! the rounding of `x/cell`; cells are also at least `max|x|·2⁻⁴⁰` so the
+//! quotients stay small integers), and each unordered pair of adjacent cells
+//! is visited once (the own cell and 13 "forward" neighbours). A check needs
+//! only the pairs closer than `T = max(radius, running minimum)`: the close
+//! approaches and any pair that beats the running minimum. As all distances
+//! so far are at least the running minimum, a cell holds a bounded number of
+//! agents and the check is O(N) (plus the close pairs themselves, which are
+//! counted). The first check has no running minimum: it starts from cells of
+//! side `extent/√N` and doubles them until some pair of adjacent cells has a
+//! pair, then one pass with `T` = that pair's distance makes it exact.
+
+/// Teams up to this many agents are checked pair by pair (cheaper than a
+/// grid; their 55 pairs' close flags fit one 64-bit word).
+pub const BRUTE_FORCE_MAX: usize = 11;
+
+/// Forward neighbour offsets: the own cell, then the 13 offsets `o` with
+/// `o > 0` lexicographically (exactly one of `o`, `−o`).
+const FORWARD: [[i64; 3]; 14] = [
+    [0, 0, 0],
+    [0, 0, 1],
+    [0, 1, -1],
+    [0, 1, 0],
+    [0, 1, 1],
+    [1, -1, -1],
+    [1, -1, 0],
+    [1, -1, 1],
+    [1, 0, -1],
+    [1, 0, 0],
+    [1, 0, 1],
+    [1, 1, -1],
+    [1, 1, 0],
+    [1, 1, 1],
+];
+
+/// Cell margin: cells of side `T·(1 + MARGIN)` hold every pair within `T`.
+const MARGIN: f64 = 1.0 / 512.0;
+
+/// Squared distance of agents `a < b` (the all-pairs expression).
+#[inline(always)]
+fn dist2(pa: &[f64; 3], pb: &[f64; 3]) -> f64 {
+    let dx = pa[0] - pb[0];
+    let dy = pa[1] - pb[1];
+    let dh = pa[2] - pb[2];
+    dx * dx + dy * dy + dh * dh
+}
+
+/// The smaller of two candidates `(d², a, b)`: by distance, then pair.
+#[inline(always)]
+fn better(d2: f64, a: u32, b: u32, best: &Option<(f64, u32, u32)>) -> bool {
+    d2 < f64::INFINITY
+        && match *best {
+            None => true,
+            Some((bd, ba, bb)) => d2 < bd || (d2 == bd && (a, b) < (ba, bb)),
+        }
+}
+
+#[inline(always)]
+fn key(a: u32, b: u32) -> u64 {
+    (u64::from(a) << 32) | u64::from(b)
+}
+
+/// All pairs `a < b`: the closest `(d², a, b)` (first in pair order among
+/// ties; `None` without a finite distance), and into `close` every pair with
+/// `d² < r2`, in pair order.
+pub fn closest_all_pairs(
+    pos: &[[f64; 3]],
+    r2: f64,
+    close: &mut Vec<u64>,
+) -> Option<(f64, u32, u32)> {
+    let mut best = None;
+    let mut bd = f64::INFINITY;
+    for a in 0..pos.len() {
+        for b in a + 1..pos.len() {
+            let d2 = dist2(&pos[a], &pos[b]);
+            if d2 < r2 {
+                close.push(key(a as u32, b as u32));
+            }
+            if d2 < bd {
+                bd = d2;
+                best = Some((d2, a as u32, b as u32));
+            }
+        }
+    }
+    best
+}
+
+/// The hashed uniform grid; buffers sized at construction.
+#[derive(Clone, Debug, Default)]
+pub struct Grid {
+    mask: usize,
+    /// Cell of each agent (`None`-like for non-finite positions: excluded).
+    cell: Vec<[i64; 3]>,
+    finite: Vec<bool>,
+    bucket: Vec<u32>,
+    /// Bucket start offsets into `order` (`mask + 2` entries).
+    start: Vec<u32>,
+    order: Vec<u32>,
+}
+
+#[inline(always)]
+fn hash(c: [i64; 3], mask: usize) -> usize {
+    let h = (c[0] as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ (c[1] as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F)
+        ^ (c[2] as u64).wrapping_mul(0x1656_67B1_9E37_79F9);
+    let h = (h ^ (h >> 31)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    ((h ^ (h >> 29)) as usize) & mask
+}
+
+/// Bounding box of the finite positions: (count, largest extent, largest |coordinate|).
+fn extent(pos: &[[f64; 3]]) -> (usize, f64, f64) {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    let mut k = 0;
+    for p in pos {
+        if p.iter().all(|v| v.is_finite()) {
+            k += 1;
+            for c in 0..3 {
+                lo[c] = lo[c].min(p[c]);
+                hi[c] = hi[c].max(p[c]);
+            }
+        }
+    }
+    let mut e: f64 = 0.0;
+    let mut m: f64 = 0.0;
+    if k > 0 {
+        for c in 0..3 {
+            e = e.max(hi[c] - lo[c]);
+            m = m.max(hi[c].abs()).max(lo[c].abs());
+        }
+    }
+    (k, e, m)
+}
+
+impl Grid {
+    /// A grid for `n` agents.
+    pub fn new(n: usize) -> Self {
+        let buckets = (2 * n).next_power_of_two().max(2);
+        Grid {
+            mask: buckets - 1,
+            cell: vec![[0; 3]; n],
+            finite: vec![false; n],
+            bucket: vec![0; n],
+            start: vec![0; buckets + 1],
+            order: vec![0; n],
+        }
+    }
+
+    /// Every pair closer than `t` (and possibly others, all real pairs, each
+    /// once): the closest `(d², a, b)` among them (pair order among ties) and
+    /// into `close` those with `d² < r2` (unordered). `max_abs` is the largest
+    /// |coordinate|. Agents with a non-finite coordinate are left out (they
+    /// have no finite distance).
+    pub fn pairs_within(
+        &mut self,
+        pos: &[[f64; 3]],
+        t: f64,
+        max_abs: f64,
+        r2: f64,
+        close: &mut Vec<u64>,
+    ) -> Option<(f64, u32, u32)> {
+        let n = pos.len();
+        debug_assert_eq!(n, self.cell.len());
+        let side = (t * (1.0 + MARGIN)).max(max_abs * (-40.0f64).exp2());
+        if !(side > 0.0 && side.is_finite()) {
+            // Only reached with no finite agents or a zero extent handled by
+            // the caller; be safe: all pairs.
+            return closest_all_pairs(pos, r2, close);
+        }
+        self.start.iter_mut().for_each(|s| *s = 0);
+        for (i, p) in pos.iter().enumerate() {
+            let f = p.iter().all(|v| v.is_finite());
+            self.finite[i] = f;
+            if f {
+                let c = [
+                    (p[0] / side).floor() as i64,
+                    (p[1] / side).floor() as i64,
+                    (p[2] / side).floor() as i64,
+                ];
+                self.cell[i] = c;
+                let h = hash(c, self.mask);
+                self.bucket[i] = h as u32;
+                self.start[h + 1] += 1;
+            }
+        }
+        for h in 0..=self.mask {
+            self.start[h + 1] += self.start[h];
+        }
+        // Place the agents (index order within a bucket), advancing each
+        // bucket's start as a cursor; then every start is the next one's:
+        // shift them back.
+        for i in 0..n {
+            if self.finite[i] {
+                let h = self.bucket[i] as usize;
+                self.order[self.start[h] as usize] = i as u32;
+                self.start[h] += 1;
+            }
+        }
+        for h in (1..=self.mask + 1).rev() {
+            self.start[h] = self.start[h - 1];
+        }
+        self.start[0] = 0;
+        let mut best = None;
+        for a in 0..n {
+            if !self.finite[a] {
+                continue;
+            }
+            let ca = self.cell[a];
+            for (k, off) in FORWARD.iter().enumerate() {
+                let c = [
+                    ca[0].wrapping_add(off[0]),
+                    ca[1].wrapping_add(off[1]),
+                    ca[2].wrapping_add(off[2]),
+                ];
+                let h = hash(c, self.mask);
+                let (s, e) = (self.start[h] as usize, self.start[h + 1] as usize);
+                for &b in &self.order[s..e] {
+                    let b = b as usize;
+                    if self.cell[b] != c || (k == 0 && b <= a) {
+                        continue;
+                    }
+                    let (i, j) = if a < b { (a, b) } else { (b, a) };
+                    let d2 = dist2(&pos[i], &pos[j]);
+                    if d2 < r2 {
+                        close.push(key(i as u32, j as u32));
+                    }
+                    if better(d2, i as u32, j as u32, &best) {
+                        best = Some((d2, i as u32, j as u32));
+                    }
+                }
+            }
+        }
+        best
+    }
+
+    /// The exact closest pair `(d², a, b)` of `pos` (as [`closest_all_pairs`]
+    /// finds it), without a bound to start from.
+    pub fn closest(&mut self, pos: &[[f64; 3]]) -> Option<(f64, u32, u32)> {
+        let (k, e, m) = extent(pos);
+        if k < 2 {
+            return None;
+        }
+        let mut none = Vec::new();
+        if e == 0.0 {
+            // All finite agents at one point: the first two of them.
+            let mut it = (0..pos.len()).filter(|&i| pos[i].iter().all(|v| v.is_finite()));
+            let (a, b) = (it.next()?, it.next()?);
+            return Some((dist2(&pos[a], &pos[b]), a as u32, b as u32));
+        }
+        let mut t = e / (k as f64).sqrt();
+        loop {
+            match self.pairs_within(pos, t, m, f64::NEG_INFINITY, &mut none) {
+                Some(found) if found.0 <= t * t => return Some(found),
+                Some(found) => {
+                    // Nothing within t: one pass covering the pair found.
+                    let t2 = found.0.sqrt() * (1.0 + 1e-9);
+                    return self.pairs_within(pos, t2, m, f64::NEG_INFINITY, &mut none);
+                }
+                None if t > 2.0 * e => return None,
+                None => t *= 2.0,
+            }
+        }
+    }
+}
+
+/// The separation result of a run (`metrics.separation` in `summary.json`).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct SeparationMetric {
+    /// Smallest 3-D distance between two agents over the checks [m] (null
+    /// if no two agents had a finite distance).
+    pub min_distance: Option<f64>,
+    /// First control instant at which it was reached [s].
+    pub time: Option<f64>,
+    /// The pair `[a, b]` (file order) at that instant.
+    pub pair: Option<[String; 2]>,
+    /// Close-approach radius [m] (null: not counted).
+    pub radius: Option<f64>,
+    /// Close approaches: times a pair came closer than `radius` (a pair
+    /// closer at the first check counts once; it counts again after leaving).
+    pub close_approaches: u64,
+    /// Checks made (one per control instant).
+    pub checks: u64,
+}
+
+/// How a check finds the pairs.
+#[derive(Clone, Debug)]
+enum Path {
+    /// Pair by pair; the pairs within the radius at the last check as bits
+    /// in pair order.
+    AllPairs { prev: u64 },
+    /// The grid; the pairs within the radius as sorted keys.
+    Grid {
+        grid: Grid,
+        pos: Vec<[f64; 3]>,
+        close: Vec<u64>,
+        prev: Vec<u64>,
+    },
+}
+
+/// Online separation tracker; all storage sized at construction (on the grid
+/// path the list of pairs within the radius grows with that number only).
+#[derive(Clone, Debug)]
+pub struct Separation {
+    n: usize,
+    radius: Option<f64>,
+    r2: f64,
+    /// Running minimum of d² (+∞ before a finite pair) and its pair, time.
+    best_d2: f64,
+    best: Option<(u32, u32)>,
+    best_t: f64,
+    events: u64,
+    checks: u64,
+    path: Path,
+}
+
+impl Separation {
+    /// A tracker of `n` agents; `radius` counts close approaches (`None`: off).
+    /// Teams beyond [`BRUTE_FORCE_MAX`] use the grid.
+    pub fn new(n: usize, radius: Option<f64>) -> Self {
+        Self::with_grid(n, radius, n > BRUTE_FORCE_MAX)
+    }
+
+    /// As [`Separation::new`], choosing the grid (`true`) or all pairs.
+    pub fn with_grid(n: usize, radius: Option<f64>, grid: bool) -> Self {
+        let path = if grid {
+            Path::Grid {
+                grid: Grid::new(n),
+                pos: vec![[0.0; 3]; n],
+                close: Vec::new(),
+                prev: Vec::new(),
+            }
+        } else {
+            assert!(n <= BRUTE_FORCE_MAX, "{n} agents: use the grid");
+            Path::AllPairs { prev: 0 }
+        };
+        Separation {
+            n,
+            radius,
+            r2: radius.map_or(f64::NEG_INFINITY, |r| r * r),
+            best_d2: f64::INFINITY,
+            best: None,
+            best_t: 0.0,
+            events: 0,
+            checks: 0,
+            path,
+        }
+    }
+
+    /// Checks the positions `pos(i)` of the `n` agents at time `t`.
+    #[inline]
+    pub fn check(&mut self, t: f64, pos: impl Fn(usize) -> [f64; 3]) {
+        self.checks += 1;
+        let n = self.n;
+        if n < 2 || (self.radius.is_none() && self.best_d2 == 0.0) {
+            return; // nothing to measure, or nothing can beat 0
+        }
+        let counting = self.radius.is_some();
+        let r2 = self.r2;
+        match &mut self.path {
+            Path::AllPairs { prev } => {
+                let (mut best, mut hit) = (self.best_d2, None);
+                let mut close = 0_u64;
+                let mut k = 0_u32;
+                for a in 0..n {
+                    let pa = pos(a);
+                    for b in a + 1..n {
+                        let d2 = dist2(&pa, &pos(b));
+                        if d2 < best {
+                            best = d2;
+                            hit = Some((a as u32, b as u32));
+                        }
+                        close |= u64::from(d2 < r2) << k;
+                        k += 1;
+                    }
+                }
+                if hit.is_some() {
+                    self.best_d2 = best;
+                    self.best = hit;
+                    self.best_t = t;
+                }
+                if counting {
+                    self.events += u64::from((close & !*prev).count_ones());
+                    *prev = close;
+                }
+            }
+            Path::Grid {
+                grid,
+                pos: buf,
+                close,
+                prev,
+            } => {
+                for (i, p) in buf.iter_mut().enumerate() {
+                    *p = pos(i);
+                }
+                close.clear();
+                let (_, _, m) = extent(buf);
+                let found = if self.best.is_some() {
+                    let t = self.radius.unwrap_or(0.0).max(self.best_d2.sqrt());
+                    grid.pairs_within(buf, t, m, r2, close)
+                } else {
+                    let f = grid.closest(buf);
+                    if let Some(r) = self.radius {
+                        grid.pairs_within(buf, r, m, r2, close);
+                    }
+                    f
+                };
+                if let Some((d2, a, b)) = found
+                    && d2 < self.best_d2
+                {
+                    self.best_d2 = d2;
+                    self.best = Some((a, b));
+                    self.best_t = t;
+                }
+                if counting {
+                    close.sort_unstable();
+                    // Pairs in `close` not in `prev` (both sorted) entered.
+                    let mut p = 0;
+                    for &c in close.iter() {
+                        while p < prev.len() && prev[p] < c {
+                            p += 1;
+                        }
+                        if p == prev.len() || prev[p] != c {
+                            self.events += 1;
+                        }
+                    }
+                    std::mem::swap(close, prev);
+                }
+            }
+        }
+    }
+
+    /// The result so far; `ids` names the agents (`None` with fewer than two).
+    pub fn finish(&self, ids: &[String]) -> Option<SeparationMetric> {
+        (self.n >= 2).then(|| SeparationMetric {
+            min_distance: self.best.map(|_| self.best_d2.sqrt()),
+            time: self.best.map(|_| self.best_t),
+            pair: self
+                .best
+                .map(|(a, b)| [ids[a as usize].clone(), ids[b as usize].clone()]),
+            radius: self.radius,
+            close_approaches: self.events,
+            checks: self.checks,
+        })
+    }
+}
