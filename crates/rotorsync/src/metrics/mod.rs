@@ -309,7 +309,11 @@ impl MetricsAccumulator {
         let pairs = team_pairs(settings.pairs, &team, n_agents, &settings.edges);
         let np = pairs.len();
         // "all" takes the spread from its pair loop; the others need κ − ρ per agent.
-        let nc = if settings.pairs == PairMode::All { 0 } else { n_agents };
+        let nc = if settings.pairs == PairMode::All {
+            0
+        } else {
+            n_agents
+        };
         let separation = separation::Separation::new(n_agents, settings.separation_radius);
         MetricsAccumulator {
             settings,
@@ -566,4 +570,194 @@ pub fn pairwise_spread(d: &[[f64; 4]]) -> [f64; 4] {
         }
     }
     spread
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::ChannelSample;
+    use rand::{RngExt, SeedableRng};
+
+    fn settings(pairs: PairMode, edges: Vec<(usize, usize)>) -> MetricsSettings {
+        MetricsSettings {
+            consensus_fraction: 0.05,
+            consensus_floor: 1e-3,
+            settle_time: 0.0,
+            opi: opi::OpiWeights::default(),
+            pairs,
+            edges,
+            separation_radius: Some(0.3),
+        }
+    }
+
+    /// κ − ρ values that stress the extremes: ties, ±0, tiny and huge
+    /// magnitudes, ∞ and NaN.
+    fn value(rng: &mut rand::rngs::ChaCha8Rng) -> f64 {
+        match rng.random_range(0..12) {
+            0 => 0.0,
+            1 => -0.0,
+            2 => f64::from(rng.random_range(-2..=2_i32)),
+            3 => rng.random_range(-1.0..1.0) * 1e-300,
+            4 => rng.random_range(-1.0..1.0) * 1e300,
+            5 => f64::NAN,
+            6 => [f64::INFINITY, f64::NEG_INFINITY][rng.random_range(0..2)],
+            _ => rng.random_range(-10.0..10.0),
+        }
+    }
+
+    #[test]
+    fn extremes_spread_is_bit_identical_to_the_all_pairs_maximum() {
+        let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(3);
+        for case in 0..20_000 {
+            let n = case % 9;
+            let d: Vec<[f64; 4]> = (0..n)
+                .map(|_| std::array::from_fn(|_| value(&mut rng)))
+                .collect();
+            let (want, got) = (pairwise_spread(&d), team_spread(d.iter()));
+            assert_eq!(got.map(f64::to_bits), want.map(f64::to_bits), "{d:?}");
+        }
+    }
+
+    fn snapshots(rng: &mut rand::rngs::ChaCha8Rng, n: usize, k: usize) -> Vec<Vec<ChannelSample>> {
+        (0..k)
+            .map(|step| {
+                let shrink = 1.0 / (1.0 + step as f64);
+                (0..n)
+                    .map(|_| ChannelSample {
+                        q: std::array::from_fn(|_| rng.random_range(-1.0..1.0) * shrink),
+                        qd: [0.0; 4],
+                        rho: std::array::from_fn(|_| f64::from(rng.random_range(-1..=1_i32))),
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
+    fn run(acc: &mut MetricsAccumulator, snaps: &[Vec<ChannelSample>]) -> Metrics {
+        for (k, s) in snaps.iter().enumerate() {
+            acc.sample(0.01 * k as f64, s);
+        }
+        let ids: Vec<String> = (0..snaps[0].len()).map(|i| format!("A{i}")).collect();
+        acc.finish(&ids, snaps.len())
+    }
+
+    #[test]
+    fn pair_modes_give_the_same_consensus_and_their_own_pairs() {
+        let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(9);
+        for case in 0..60 {
+            let n = 2 + case % 9;
+            let team: Vec<usize> = (0..n).rev().collect(); // reference = agent n − 1
+            let snaps = snapshots(&mut rng, n, 3 + case % 20);
+            let edges: Vec<(usize, usize)> = (1..n)
+                .map(|i| (rng.random_range(0..i), i))
+                .chain([(0, n - 1), (n - 1, 0)])
+                .collect();
+            let all = run(
+                &mut MetricsAccumulator::new(
+                    settings(PairMode::All, vec![]),
+                    team.clone(),
+                    Some(n - 1),
+                    n,
+                ),
+                &snaps,
+            );
+            let leader = run(
+                &mut MetricsAccumulator::new(
+                    settings(PairMode::Leader, vec![]),
+                    team.clone(),
+                    Some(n - 1),
+                    n,
+                ),
+                &snaps,
+            );
+            let by_edges = run(
+                &mut MetricsAccumulator::new(
+                    settings(PairMode::Edges, edges.clone()),
+                    team.clone(),
+                    Some(n - 1),
+                    n,
+                ),
+                &snaps,
+            );
+            // The O(N) spread and consensus time equal the all-pairs ones, bit for bit.
+            for m in [&leader, &by_edges] {
+                assert_eq!(m.consensus, all.consensus, "case {case}");
+                assert_eq!(m.formation, all.formation);
+                assert_eq!(m.separation, all.separation);
+            }
+            // "all": n(n−1)/2 pairs in team order; "leader": the first n − 1 of them.
+            assert_eq!(all.pairs.len(), n * (n - 1) / 2);
+            assert_eq!(leader.pairs, all.pairs[..n - 1]);
+            assert!(
+                leader
+                    .pairs
+                    .iter()
+                    .all(|p| p.pair[0] == format!("A{}", n - 1))
+            );
+            // "edges": each graph edge once, as the "all" entry of the same pair.
+            let mut want: Vec<&PairMetrics> = all
+                .pairs
+                .iter()
+                .filter(|p| {
+                    edges.iter().any(|&(j, i)| {
+                        let (a, b) = (format!("A{j}"), format!("A{i}"));
+                        (p.pair[0] == a && p.pair[1] == b) || (p.pair[0] == b && p.pair[1] == a)
+                    })
+                })
+                .collect();
+            want.dedup();
+            assert_eq!(
+                by_edges.pairs.iter().collect::<Vec<_>>(),
+                want,
+                "case {case}"
+            );
+            assert_eq!(by_edges.opi.is_some(), !want.is_empty());
+        }
+    }
+
+    #[test]
+    fn edge_pairs_leave_out_agents_outside_the_team_and_repeat_no_pair() {
+        // Team 2, 0, 3 (agent 1 is solo); edges both ways and through agent 1.
+        let team = [2, 0, 3];
+        let edges = [(2, 0), (0, 2), (1, 3), (3, 0), (0, 3), (2, 3)];
+        assert_eq!(
+            team_pairs(PairMode::Edges, &team, 4, &edges),
+            [(2, 0), (2, 3), (0, 3)]
+        );
+        assert_eq!(pair_count(PairMode::Edges, &team, 4, &edges), 3);
+        assert_eq!(
+            team_pairs(PairMode::Leader, &team, 4, &[]),
+            [(2, 0), (2, 3)]
+        );
+        assert_eq!(
+            team_pairs(PairMode::All, &team, 4, &[]),
+            [(2, 0), (2, 3), (0, 3)]
+        );
+        assert_eq!(pair_count(PairMode::All, &[0], 4, &[]), 0);
+    }
+
+    #[test]
+    fn pair_mode_defaults_and_the_refusal_of_all_pairs_for_large_teams() {
+        assert_eq!(PairMode::resolve(None, 3), Ok(PairMode::All));
+        assert_eq!(
+            PairMode::resolve(None, PairMode::DEFAULT_ALL_MAX),
+            Ok(PairMode::All)
+        );
+        assert_eq!(
+            PairMode::resolve(None, PairMode::DEFAULT_ALL_MAX + 1),
+            Ok(PairMode::Leader)
+        );
+        assert_eq!(
+            PairMode::resolve(Some(PairMode::All), 2000),
+            Ok(PairMode::All)
+        );
+        assert_eq!(
+            PairMode::resolve(Some(PairMode::Edges), 10_000),
+            Ok(PairMode::Edges)
+        );
+        assert_eq!(
+            PairMode::resolve(Some(PairMode::All), 2001).unwrap_err(),
+            "\"all\" is 2001000 pairs for 2001 team agents, more than the 2000 agents \"all\" allows (use \"edges\" or \"leader\")"
+        );
+    }
 }

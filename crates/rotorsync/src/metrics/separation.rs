@@ -457,3 +457,185 @@ impl Separation {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+
+    /// The all-pairs answer over a run, written independently: the first
+    /// (time, then pair order) smallest d², and the pairs entering `r`.
+    fn reference(
+        run: &[Vec<[f64; 3]>],
+        r: Option<f64>,
+    ) -> (Option<(f64, usize, usize, usize)>, u64) {
+        let mut best: Option<(f64, usize, usize, usize)> = None;
+        let mut inside = std::collections::BTreeSet::new();
+        let mut events = 0;
+        for (k, pos) in run.iter().enumerate() {
+            let mut now = std::collections::BTreeSet::new();
+            for a in 0..pos.len() {
+                for b in a + 1..pos.len() {
+                    let (dx, dy, dh) = (
+                        pos[a][0] - pos[b][0],
+                        pos[a][1] - pos[b][1],
+                        pos[a][2] - pos[b][2],
+                    );
+                    let d2 = dx * dx + dy * dy + dh * dh;
+                    if d2 < best.map_or(f64::INFINITY, |bb| bb.0) {
+                        best = Some((d2, a, b, k));
+                    }
+                    if let Some(r) = r
+                        && d2 < r * r
+                    {
+                        now.insert((a, b));
+                    }
+                }
+            }
+            events += now.difference(&inside).count() as u64;
+            inside = now;
+        }
+        (best, events)
+    }
+
+    /// A random team: positions on a coarse lattice (ties, shared cells,
+    /// coincident agents) or continuous, sometimes a non-finite agent.
+    fn team(rng: &mut rand::rngs::ChaCha8Rng, n: usize, k: usize) -> Vec<[f64; 3]> {
+        let lattice = k % 3 == 0;
+        let flat = k % 4 == 1;
+        (0..n)
+            .map(|_| {
+                let mut p = [0.0; 3];
+                for (c, v) in p.iter_mut().enumerate() {
+                    *v = if lattice {
+                        f64::from(rng.random_range(-3..=3_i32)) * 0.5
+                    } else {
+                        rng.random_range(-4.0..4.0) * if k % 5 == 2 { 1e-3 } else { 1.0 }
+                    };
+                    if flat && c == 2 {
+                        *v = 1.0;
+                    }
+                }
+                if k % 7 == 3 && rng.random_range(0..10) == 0 {
+                    p[rng.random_range(0..3)] = if rng.random() {
+                        f64::NAN
+                    } else {
+                        f64::INFINITY
+                    };
+                }
+                p
+            })
+            .collect()
+    }
+
+    fn tracked(run: &[Vec<[f64; 3]>], r: Option<f64>, grid: bool) -> Option<SeparationMetric> {
+        let n = run[0].len();
+        let mut s = Separation::with_grid(n, r, grid);
+        for (k, pos) in run.iter().enumerate() {
+            s.check(k as f64, |i| pos[i]);
+        }
+        let ids: Vec<String> = (0..n).map(|i| format!("A{i}")).collect();
+        s.finish(&ids)
+    }
+
+    #[test]
+    fn grid_minimum_separation_equals_all_pairs_value_pair_and_time() {
+        let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(11);
+        let mut tied = 0;
+        for case in 0..400 {
+            let n = [2, 3, 5, 11, 12, 17, 40][case % 7];
+            let checks = 1 + case % 6;
+            let run: Vec<Vec<[f64; 3]>> =
+                (0..checks).map(|k| team(&mut rng, n, case + k)).collect();
+            let r = [None, Some(0.6), Some(2.0), Some(1e-9)][case % 4];
+            let (want, events) = reference(&run, r);
+            for grid in [false, true] {
+                if !grid && n > BRUTE_FORCE_MAX {
+                    continue;
+                }
+                let got = tracked(&run, r, grid).unwrap();
+                let what = format!("case {case}, n {n}, grid {grid}");
+                match want {
+                    None => assert_eq!(got.min_distance, None, "{what}"),
+                    Some((d2, a, b, k)) => {
+                        assert_eq!(
+                            got.min_distance.map(f64::to_bits),
+                            Some(d2.sqrt().to_bits()),
+                            "{what}"
+                        );
+                        assert_eq!(got.pair, Some([format!("A{a}"), format!("A{b}")]), "{what}");
+                        assert_eq!(got.time, Some(k as f64), "{what}");
+                    }
+                }
+                assert_eq!(got.close_approaches, events, "{what}");
+                assert_eq!(got.radius, r);
+                assert_eq!(got.checks, checks as u64);
+            }
+            // Count the cases whose minimum is shared by several pairs.
+            if let Some((d2, ..)) = want {
+                let last = &run[want.unwrap().3];
+                let mut same = 0;
+                for a in 0..n {
+                    for b in a + 1..n {
+                        let mut c = Vec::new();
+                        if closest_all_pairs(&[last[a], last[b]], f64::NEG_INFINITY, &mut c)
+                            .is_some_and(|f| f.0 == d2)
+                        {
+                            same += 1;
+                        }
+                    }
+                }
+                tied += usize::from(same > 1);
+            }
+        }
+        assert!(tied > 50, "ties exercised: {tied}");
+    }
+
+    #[test]
+    fn grid_closest_is_exact_on_spread_and_clustered_swarms() {
+        let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(5);
+        for case in 0..30 {
+            let n = 50 + 37 * case;
+            let scale = [1e-6, 1.0, 1e3, 1e7][case % 4];
+            let pos: Vec<[f64; 3]> = (0..n)
+                .map(|i| {
+                    // A lattice with jitter, plus a dense clump.
+                    if i % 10 == 0 {
+                        [rng.random_range(0.0..0.01) * scale, 0.0, 0.0]
+                    } else {
+                        [
+                            (i % 17) as f64 * scale + rng.random_range(0.0..0.1) * scale,
+                            (i / 17) as f64 * scale,
+                            if case % 2 == 0 {
+                                0.0
+                            } else {
+                                rng.random_range(0.0..scale)
+                            },
+                        ]
+                    }
+                })
+                .collect();
+            let mut none = Vec::new();
+            let want = closest_all_pairs(&pos, f64::NEG_INFINITY, &mut none);
+            let got = Grid::new(n).closest(&pos);
+            assert_eq!(
+                got.map(|f| (f.0.to_bits(), f.1, f.2)),
+                want.map(|f| (f.0.to_bits(), f.1, f.2)),
+                "case {case}"
+            );
+        }
+    }
+
+    #[test]
+    fn coincident_agents_and_single_agents() {
+        let pos = vec![[1.0, 2.0, 3.0]; 40];
+        assert_eq!(Grid::new(40).closest(&pos), Some((0.0, 0, 1)));
+        let got = tracked(&[pos.clone(), pos], Some(0.5), true).unwrap();
+        // 780 pairs enter once at the first check, none at the second.
+        assert_eq!(
+            (got.min_distance, got.close_approaches, got.time),
+            (Some(0.0), 780, Some(0.0))
+        );
+        assert_eq!(tracked(&[vec![[0.0; 3]]], Some(1.0), false), None);
+    }
+}

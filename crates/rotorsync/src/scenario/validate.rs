@@ -516,8 +516,13 @@ impl Scenario {
             _ => Vec::new(),
         };
         if let Some(w) = &ms.opi {
-            w.validate(crate::metrics::pair_count(pairs, &team, agents.len(), &edges))
-                .map_err(|e| ScenarioError::field("metrics.opi", e.to_string()))?;
+            w.validate(crate::metrics::pair_count(
+                pairs,
+                &team,
+                agents.len(),
+                &edges,
+            ))
+            .map_err(|e| ScenarioError::field("metrics.opi", e.to_string()))?;
         }
         let separation_radius = match ms.separation_radius {
             None => Some(2.0 * agents.iter().map(|a| a.vehicle.l).fold(0.0, f64::max))
