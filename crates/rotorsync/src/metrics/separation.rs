@@ -103,8 +103,12 @@ pub fn closest_all_pairs(
 #[derive(Clone, Debug, Default)]
 pub struct Grid {
     mask: usize,
-    /// Cell of each agent (`None`-like for non-finite positions: excluded).
+    /// `64 − log2(buckets)`.
+    shift: u32,
+    /// Cell of each agent (meaningless for non-finite positions: excluded).
     cell: Vec<[i64; 3]>,
+    /// [`cell_word`] of each agent's cell.
+    word: Vec<u64>,
     finite: Vec<bool>,
     bucket: Vec<u32>,
     /// Bucket start offsets into `order` (`mask + 2` entries).
@@ -112,13 +116,19 @@ pub struct Grid {
     order: Vec<u32>,
 }
 
+/// Cell `c` as one word, linear in `c` (so a neighbour's is one addition away).
 #[inline(always)]
-fn hash(c: [i64; 3], mask: usize) -> usize {
-    let h = (c[0] as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        ^ (c[1] as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F)
-        ^ (c[2] as u64).wrapping_mul(0x1656_67B1_9E37_79F9);
-    let h = (h ^ (h >> 31)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    ((h ^ (h >> 29)) as usize) & mask
+fn cell_word(c: [i64; 3]) -> u64 {
+    (c[0] as u64)
+        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        .wrapping_add((c[1] as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F))
+        .wrapping_add((c[2] as u64).wrapping_mul(0x1656_67B1_9E37_79F9))
+}
+
+/// The bucket of a cell word: its top `64 − shift` bits after a multiplication.
+#[inline(always)]
+fn bucket_of(w: u64, shift: u32) -> usize {
+    ((w ^ (w >> 29)).wrapping_mul(0xBF58_476D_1CE4_E5B9) >> shift) as usize
 }
 
 /// Bounding box of the finite positions: (count, largest extent, largest |coordinate|).
@@ -152,7 +162,9 @@ impl Grid {
         let buckets = (2 * n).next_power_of_two().max(2);
         Grid {
             mask: buckets - 1,
+            shift: 64 - buckets.trailing_zeros(),
             cell: vec![[0; 3]; n],
+            word: vec![0; n],
             finite: vec![false; n],
             bucket: vec![0; n],
             start: vec![0; buckets + 1],
@@ -192,7 +204,8 @@ impl Grid {
                     (p[2] / side).floor() as i64,
                 ];
                 self.cell[i] = c;
-                let h = hash(c, self.mask);
+                self.word[i] = cell_word(c);
+                let h = bucket_of(self.word[i], self.shift);
                 self.bucket[i] = h as u32;
                 self.start[h + 1] += 1;
             }
@@ -214,23 +227,28 @@ impl Grid {
             self.start[h] = self.start[h - 1];
         }
         self.start[0] = 0;
+        let off_word = FORWARD.map(cell_word);
         let mut best = None;
         for a in 0..n {
             if !self.finite[a] {
                 continue;
             }
-            let ca = self.cell[a];
+            let (ca, wa) = (self.cell[a], self.word[a]);
             for (k, off) in FORWARD.iter().enumerate() {
+                let w = wa.wrapping_add(off_word[k]);
+                let h = bucket_of(w, self.shift);
+                let (s, e) = (self.start[h] as usize, self.start[h + 1] as usize);
+                if s == e {
+                    continue;
+                }
                 let c = [
                     ca[0].wrapping_add(off[0]),
                     ca[1].wrapping_add(off[1]),
                     ca[2].wrapping_add(off[2]),
                 ];
-                let h = hash(c, self.mask);
-                let (s, e) = (self.start[h] as usize, self.start[h + 1] as usize);
                 for &b in &self.order[s..e] {
                     let b = b as usize;
-                    if self.cell[b] != c || (k == 0 && b <= a) {
+                    if self.word[b] != w || self.cell[b] != c || (k == 0 && b <= a) {
                         continue;
                     }
                     let (i, j) = if a < b { (a, b) } else { (b, a) };
