@@ -322,7 +322,7 @@ enum Path {
     AllPairs { prev: u64 },
     /// The grid; the pairs within the radius as sorted keys.
     Grid {
-        grid: Grid,
+        grid: Box<Grid>,
         pos: Vec<[f64; 3]>,
         close: Vec<u64>,
         prev: Vec<u64>,
@@ -356,7 +356,7 @@ impl Separation {
     pub fn with_grid(n: usize, radius: Option<f64>, grid: bool) -> Self {
         let path = if grid {
             Path::Grid {
-                grid: Grid::new(n),
+                grid: Box::new(Grid::new(n)),
                 pos: vec![[0.0; 3]; n],
                 close: Vec::new(),
                 prev: Vec::new(),
@@ -519,7 +519,7 @@ mod tests {
     /// A random team: positions on a coarse lattice (ties, shared cells,
     /// coincident agents) or continuous, sometimes a non-finite agent.
     fn team(rng: &mut rand::rngs::ChaCha8Rng, n: usize, k: usize) -> Vec<[f64; 3]> {
-        let lattice = k % 3 == 0;
+        let lattice = k.is_multiple_of(3);
         let flat = k % 4 == 1;
         (0..n)
             .map(|_| {

@@ -528,7 +528,7 @@ impl Scenario {
             None => Some(2.0 * agents.iter().map(|a| a.vehicle.l).fold(0.0, f64::max))
                 .filter(|r| *r > 0.0),
             Some(r) if r.is_finite() && r > 0.0 => Some(r),
-            Some(r) if r == 0.0 => None,
+            Some(0.0) => None,
             Some(r) => {
                 return Err(ScenarioError::field(
                     "metrics.separation_radius",
