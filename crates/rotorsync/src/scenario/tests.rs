@@ -674,6 +674,20 @@ fn documented_defaults_are_the_codes() {
             ("consensus_floor", num(M::DEFAULT_CONSENSUS_FLOOR)),
             ("settle_time", Want::Text(settle)),
             ("opi", text("paper")),
+            (
+                "pairs",
+                Want::Text(format!(
+                    "`\"all\"` up to {} team agents, `\"leader\"` beyond",
+                    crate::metrics::PairMode::DEFAULT_ALL_MAX
+                )),
+            ),
+            (
+                "separation_radius",
+                Want::Text(format!(
+                    "`2·l` ({} m for Table 2's vehicle; the largest `l` of the agents' vehicles)",
+                    2.0 * crate::model::Vehicle::paper().l
+                )),
+            ),
         ],
     );
     let opi = ser(crate::metrics::opi::OpiWeights::default());

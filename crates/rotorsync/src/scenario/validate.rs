@@ -207,7 +207,7 @@ impl Scenario {
         disturbances(&f.disturbances, &ids, &mut agents)?;
         let graphs = graphs(f.graph.as_ref(), &ids, &agents, leader)?;
         let (formation_frame, formation_law) = formation(f.formation.as_ref());
-        let metrics = metrics(f.metrics.as_ref(), &agents, sim.t_final)?;
+        let metrics = metrics(f.metrics.as_ref(), &agents, leader, &graphs, sim.t_final)?;
         Ok(Scenario {
             name: f.name.unwrap_or_else(|| default_name.to_string()),
             description: f.description.unwrap_or_default(),
@@ -854,15 +854,45 @@ fn formation(f: Option<&schema::FormationSection>) -> (FormationFrame, Formation
 fn metrics(
     ms: Option<&schema::MetricsSection>,
     agents: &[AgentSpec],
+    leader: Option<usize>,
+    graphs: &[(f64, Digraph)],
     t_final: f64,
 ) -> Result<MetricsSettings, ScenarioError> {
+    use crate::metrics::PairMode;
     let ms = ms.cloned().unwrap_or_default();
-    let team = agents.iter().filter(|a| a.role != Role::Solo).count();
-    let team = if team < 2 { agents.len() } else { team };
+    let roles: Vec<Role> = agents.iter().map(|a| a.role).collect();
+    let team = crate::metrics::team_of(leader, &roles);
+    let pairs = PairMode::resolve(ms.pairs, team.len())
+        .map_err(|e| ScenarioError::field("metrics.pairs", e))?;
+    let edges: Vec<(usize, usize)> = match pairs {
+        PairMode::Edges => graphs
+            .iter()
+            .flat_map(|(_, g)| g.edges().map(|(j, i, _)| (j, i)))
+            .collect(),
+        _ => Vec::new(),
+    };
     if let Some(w) = &ms.opi {
-        w.validate(team * (team - 1) / 2)
-            .map_err(|e| ScenarioError::field("metrics.opi", e.to_string()))?;
+        w.validate(crate::metrics::pair_count(
+            pairs,
+            &team,
+            agents.len(),
+            &edges,
+        ))
+        .map_err(|e| ScenarioError::field("metrics.opi", e.to_string()))?;
     }
+    let separation_radius = match ms.separation_radius {
+        None => {
+            Some(2.0 * agents.iter().map(|a| a.vehicle.l).fold(0.0, f64::max)).filter(|r| *r > 0.0)
+        }
+        Some(r) if r.is_finite() && r > 0.0 => Some(r),
+        Some(0.0) => None,
+        Some(r) => {
+            return Err(ScenarioError::field(
+                "metrics.separation_radius",
+                format!("must be >= 0 (0: off), got {r}"),
+            ));
+        }
+    };
     if let Some(s) = ms.settle_time
         && !(s.is_finite() && s >= 0.0)
     {
@@ -886,5 +916,8 @@ fn metrics(
             .settle_time
             .unwrap_or(MetricsSection::DEFAULT_SETTLE_FRACTION * t_final),
         opi: ms.opi.unwrap_or_default(),
+        pairs,
+        edges,
+        separation_radius,
     })
 }
