@@ -35,6 +35,10 @@ pub enum Command {
         /// Keep one trace row in N (the scenario's record_every; the final row is always kept).
         #[arg(long, default_value_t = 1)]
         trace_every: usize,
+        /// Threads stepping the agents (default: all cores). Results are
+        /// bit-identical on any number; teams under 64 agents run on one.
+        #[arg(long)]
+        threads: Option<usize>,
     },
     /// Validate a scenario and print what would run, the graph analysis and
     /// the linear prediction of the consensus modes.

@@ -22,6 +22,7 @@ pub fn dispatch(cli: Cli) -> CliResult {
             trace_agents,
             trace_columns,
             trace_every,
+            threads,
         } => run::run(
             &scenario,
             &out,
@@ -30,6 +31,7 @@ pub fn dispatch(cli: Cli) -> CliResult {
                 columns: trace_columns,
                 every: trace_every,
             }),
+            threads,
         ),
         Command::Check { scenario } => check::check(&scenario),
         Command::Reproduce {

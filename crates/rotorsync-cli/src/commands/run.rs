@@ -38,20 +38,32 @@ impl TraceArgs {
     }
 }
 
-/// Runs one scenario, streaming its trace to `out/trace.csv`, and writes the
-/// summary.
-pub fn run(path: &Path, out: &Path, trace: Option<TraceArgs>) -> CliResult {
+/// Runs one scenario on `threads` threads (all cores if `None`), streaming
+/// its trace to `out/trace.csv`, and writes the summary.
+pub fn run(path: &Path, out: &Path, trace: Option<TraceArgs>, threads: Option<usize>) -> CliResult {
+    let threads = match threads {
+        Some(0) => return Err(CliError::Input("--threads: must be at least 1".into())),
+        Some(n) => n,
+        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+    };
     let sc = Arc::new(load_scenario(path)?);
     let selection = trace.as_ref().map(|t| t.selection(&sc)).transpose()?;
     std::fs::create_dir_all(out)
         .map_err(|e| CliError::Other(format!("{}: cannot create: {e}", out.display())))?;
-    let sink: Box<dyn TraceSink> = match selection {
+    let sink: Box<dyn TraceSink + Send> = match selection {
         Some(sel) => Box::new(CsvTrace::create(&out.join("trace.csv"), sel)?),
         None => Box::new(rotorsync::sim::NoTrace),
     };
     let mut sim =
         Simulation::with_sink(Arc::clone(&sc), sink).map_err(|e| CliError::Input(e.to_string()))?;
-    let res = output::timed_run(&mut sim);
+    sim.set_threads(threads)
+        .map_err(|e| CliError::Other(format!("--threads: {e}")))?;
+    // Stepped from inside its pool: each phase of a step is a fork-join on
+    // the pool's threads, without a hand-over from this thread.
+    let res = match sim.thread_pool().cloned() {
+        Some(pool) => pool.install(|| output::timed_run(&mut sim)),
+        None => output::timed_run(&mut sim),
+    };
     if let Some(e) = &res.outcome.trace_error {
         return Err(CliError::Other(format!(
             "{}: {e}",
@@ -60,12 +72,14 @@ pub fn run(path: &Path, out: &Path, trace: Option<TraceArgs>) -> CliResult {
     }
     output::write_json(&out.join("summary.json"), &output::summary_json(&sc, &res))?;
     println!(
-        "{}: {} agents, {} steps in {:.3} s ({:.2e} agent-steps/s) -> {}",
+        "{}: {} agents, {} steps in {:.3} s ({:.2e} agent-steps/s, {} thread{}) -> {}",
         sc.name,
         sc.agents.len(),
         res.outcome.steps,
         res.wall_time_s,
         res.agent_steps_per_s(sc.agents.len()),
+        sim.threads(),
+        if sim.threads() == 1 { "" } else { "s" },
         out.display()
     );
     if let Some(f) = &res.outcome.failure {

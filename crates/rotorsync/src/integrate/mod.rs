@@ -47,7 +47,9 @@ pub fn rk4_step<const N: usize>(
 /// [`rk4_step`] with its first stage `k1 = f(t, y)` already evaluated by the
 /// caller (e.g. with trigonometry shared with other work at the same state);
 /// bit-identical to `rk4_step` when `k1` is exactly `f(t, y)`.
-#[inline]
+// (Always inlined: the stepping loop's sequential and parallel paths both
+// call it, and as a call of its own it costs the 1- and 3-agent loops 2 %.)
+#[inline(always)]
 pub fn rk4_step_from_k1<const N: usize>(
     f: &mut impl FnMut(f64, &[f64; N]) -> [f64; N],
     t: f64,

@@ -11,7 +11,10 @@
 //! Per step nothing is allocated: the team snapshot, the trace row and the
 //! metric accumulators are sized to the team at construction.
 
+mod par;
 pub mod trace;
+
+pub use par::PARALLEL_MIN_AGENTS;
 
 pub use trace::{
     AGENT_COLUMNS, NoTrace, SelectionError, Trace, TraceError, TraceRow, TraceSelection, TraceSink,
@@ -24,12 +27,13 @@ use crate::formation::HeadingTracker;
 use crate::integrate::{IntegratorKind, dopri5_integrate, rk4_step, rk4_step_from_k1};
 use crate::metrics::{Metrics, MetricsAccumulator};
 use crate::model::rotor::{mix, net_speed, speeds_from_squares, unmix};
+use crate::model::wind::Disturbance;
 use crate::model::wind::wind_at;
 use crate::model::{
     AgentState, EulerTrig, PlantConstants, STATE_NAMES, Wrench, inertial_velocity_trig,
     rigid_body_derivatives, rigid_body_derivatives_trig,
 };
-use crate::scenario::{Role, Scenario};
+use crate::scenario::{Bounds, Role, Scenario, SimSettings};
 use serde::Serialize;
 use std::sync::Arc;
 use trace::AGENT_WIDTH;
@@ -45,6 +49,14 @@ pub enum SimError {
         /// What is wrong.
         #[source]
         source: ControlError,
+    },
+    /// The thread count was refused, or its threads could not be started.
+    #[error("{threads} threads: {reason}")]
+    Threads {
+        /// Threads asked for.
+        threads: usize,
+        /// Why not.
+        reason: String,
     },
 }
 
@@ -134,6 +146,8 @@ pub struct Simulation<S: TraceSink = NoTrace> {
     recording: bool,
     /// One trace row of every agent, reused.
     row: Vec<[f64; AGENT_WIDTH]>,
+    /// The parallel path (`None`: one thread, the sequential loop).
+    par: Option<par::Parallel>,
 }
 
 /// Whether a state passes every check of `Simulation::check` (the usual
@@ -161,6 +175,210 @@ fn channel_sample(s: &AgentState, trig: &EulerTrig) -> ChannelSample {
         qd: [v[0], v[1], -v[2], s[11]],
         rho: [0.0; 4],
     }
+}
+
+/// What agent `i`'s controller asked for at a control instant, for the
+/// demand metrics: the wrench, the squared rotor speeds it needs and whether
+/// they are within the rotor limits.
+#[derive(Clone, Copy, Debug, Default)]
+struct Demand {
+    demand: Wrench,
+    omega_sq: [f64; 4],
+    feasible: bool,
+}
+
+/// Channel sample of agent `a` (its trigonometry cached for the first RK4
+/// stage); formation offsets are filled in by the caller.
+#[inline(always)]
+fn sample_agent(a: &mut AgentRt) -> ChannelSample {
+    let trig = *a.trig.get_or_insert_with(|| EulerTrig::of(&a.state));
+    channel_sample(&a.state, &trig)
+}
+
+/// One control update of agent `a` at time t through its view of the
+/// snapshot, and the rotor model: sets the applied wrench and the rotor
+/// commands; returns the demand for the metrics.
+#[inline(always)]
+fn control_agent(a: &mut AgentRt, view: &TeamView<'_>, t: f64) -> Demand {
+    let own = OwnView {
+        t,
+        state: &a.state,
+        att: [a.state[3], a.state[4], a.state[5]],
+        // (sin ψ, cos ψ) from the snapshot just taken.
+        psi_sin_cos: a
+            .trig
+            .map_or_else(|| crate::math::sin_cos(a.state[5]), |tr| tr.psi_sin_cos()),
+    };
+    let (demand, rotor_cmd) = match a.ctrl.update(view, &own) {
+        Command::Wrench(w) => (w, None),
+        Command::RotorSpeeds(o) => {
+            let sq = [o[0] * o[0], o[1] * o[1], o[2] * o[2], o[3] * o[3]];
+            (mix(&a.vehicle, &sq), Some(o))
+        }
+    };
+    let v = &a.vehicle;
+    let sq = match rotor_cmd {
+        Some(o) => [o[0] * o[0], o[1] * o[1], o[2] * o[2], o[3] * o[3]],
+        None => unmix(v, &demand),
+    };
+    let lo = v.omega_min.unwrap_or(0.0);
+    let hi = v.omega_max.unwrap_or(f64::INFINITY);
+    let feasible = sq.iter().all(|&s| s >= lo * lo && s <= hi * hi);
+    a.omega_cmd = speeds_from_squares(&sq, lo, hi);
+    a.applied = if v.uses_rotor_model() || rotor_cmd.is_some() {
+        let o = a.omega_cmd;
+        mix(v, &[o[0] * o[0], o[1] * o[1], o[2] * o[2], o[3] * o[3]])
+    } else {
+        demand
+    };
+    if v.motor_tau.is_none() {
+        a.state[12..16].copy_from_slice(&a.omega_cmd);
+    }
+    Demand {
+        demand,
+        omega_sq: sq,
+        feasible,
+    }
+}
+
+/// The failure of state `s` at time t, if it fails a check (the first in
+/// the order: not finite, position, speed, rate, tilt); the caller names the
+/// agent.
+fn check_state(s: &AgentState, b: &Bounds, t: f64) -> Option<Failure> {
+    let fail = |k: usize, reason: String| {
+        Some(Failure {
+            t,
+            agent: String::new(),
+            state: STATE_NAMES[k].to_string(),
+            value: s[k],
+            reason,
+        })
+    };
+    if within_bounds(s, b) {
+        return None;
+    }
+    if let Some(k) = s[..12].iter().position(|x| !x.is_finite()) {
+        return fail(k, "not finite (NaN or Inf)".into());
+    }
+    for k in 0..3 {
+        if s[k].abs() > b.max_position {
+            return fail(k, format!("position beyond ±{} m", b.max_position));
+        }
+        if s[6 + k].abs() > b.max_speed {
+            return fail(6 + k, format!("speed beyond ±{} m/s", b.max_speed));
+        }
+        if s[9 + k].abs() > b.max_rate {
+            return fail(9 + k, format!("angular rate beyond ±{} rad/s", b.max_rate));
+        }
+    }
+    if s[4].abs() > b.max_tilt {
+        return fail(
+            4,
+            format!(
+                "|theta| beyond {:.1}°: Euler kinematics near gimbal lock (tan θ, 1/cos θ)",
+                b.max_tilt.to_degrees()
+            ),
+        );
+    }
+    None
+}
+
+/// Integrates agent `a` (disturbances `ds`) over one step from time t. On a
+/// divergence its state is put back to the one at t and the failure (at
+/// time t, `agent` left empty for the caller) is returned.
+#[inline(always)]
+fn integrate_agent(
+    a: &mut AgentRt,
+    ds: &[Disturbance],
+    sim: &SimSettings,
+    t: f64,
+) -> Option<Failure> {
+    let dt = sim.dt;
+    let kind = sim.integrator;
+    if kind == IntegratorKind::Rk4 && a.vehicle.motor_tau.is_none() {
+        // Fast path, same numbers as the general closure below: the
+        // rotor states have zero derivative (held at the command), so
+        // only the 12 rigid-body states are integrated, and the first
+        // stage reuses the snapshot's trigonometry.
+        let trig = a.trig.take().unwrap_or_else(|| EulerTrig::of(&a.state));
+        let (plant, applied) = (&a.plant, &a.applied);
+        let omega_r = net_speed(&a.omega_cmd);
+        let mut body = [0.0; 12];
+        body.copy_from_slice(&a.state[..12]);
+        let k1 =
+            rigid_body_derivatives_trig(plant, &body, &trig, applied, &wind_at(ds, t), omega_r);
+        let mut f = |tt: f64, y: &[f64; 12]| -> [f64; 12] {
+            rigid_body_derivatives(plant, y, applied, &wind_at(ds, tt), omega_r)
+        };
+        let next = rk4_step_from_k1(&mut f, t, &body, dt, &k1);
+        a.state[..12].copy_from_slice(&next);
+        if !within_bounds(&a.state, &sim.bounds)
+            && let Some(fail) = check_state(&a.state, &sim.bounds, t + dt)
+        {
+            a.state[..12].copy_from_slice(&body);
+            return Some(Failure { t, ..fail });
+        }
+        for x in &mut a.state[12..16] {
+            *x += 0.0; // as RK4 of a zero derivative does to −0.0
+        }
+        return None;
+    }
+    let prev = a.state;
+    let plant = a.plant;
+    let applied = a.applied;
+    let cmd = a.omega_cmd;
+    let vehicle = &a.vehicle;
+    let lag = vehicle.motor_tau;
+    a.trig = None;
+    let mut f = |tt: f64, y: &AgentState| -> AgentState {
+        let wind = wind_at(ds, tt);
+        let mut body = [0.0; 12];
+        body.copy_from_slice(&y[..12]);
+        let (w, omega) = match lag {
+            Some(_) => {
+                let o = [y[12], y[13], y[14], y[15]];
+                (
+                    mix(
+                        vehicle,
+                        &[o[0] * o[0], o[1] * o[1], o[2] * o[2], o[3] * o[3]],
+                    ),
+                    o,
+                )
+            }
+            None => (applied, cmd),
+        };
+        let d = rigid_body_derivatives(&plant, &body, &w, &wind, net_speed(&omega));
+        let mut out = [0.0; 16];
+        out[..12].copy_from_slice(&d);
+        if let Some(tau) = lag {
+            for k in 0..4 {
+                out[12 + k] = (cmd[k] - y[12 + k]) / tau;
+            }
+        }
+        out
+    };
+    match kind {
+        IntegratorKind::Rk4 => a.state = rk4_step(&mut f, t, &a.state, dt),
+        IntegratorKind::Dopri5 => {
+            match dopri5_integrate(&mut f, t, t + dt, &a.state, &mut a.h_adapt, &sim.dopri) {
+                Ok(s) => a.state = s,
+                Err(e) => {
+                    return Some(Failure {
+                        t,
+                        agent: String::new(),
+                        state: "integrator".into(),
+                        value: e.h,
+                        reason: e.to_string(),
+                    });
+                }
+            }
+        }
+    }
+    if let Some(fail) = check_state(&a.state, &sim.bounds, t + dt) {
+        a.state = prev;
+        return Some(Failure { t, ..fail });
+    }
+    None
 }
 
 impl Simulation<NoTrace> {
@@ -247,6 +465,7 @@ impl<S: TraceSink> Simulation<S> {
             agents,
             ids,
             sc,
+            par: None,
         };
         sim.reset_controllers();
         Ok(sim)
@@ -279,6 +498,57 @@ impl<S: TraceSink> Simulation<S> {
     pub fn set_controller(&mut self, i: usize, ctrl: Box<dyn Controller>) {
         self.agents[i].ctrl = ctrl;
         self.reset_controller(i, self.time());
+    }
+
+    /// Steps the agents of each step on `n` threads of a pool of the
+    /// simulation's own (started here), or on the calling thread alone for
+    /// `n = 1` (the default). Results are bit-identical whatever `n`. Teams
+    /// of fewer than [`PARALLEL_MIN_AGENTS`] agents stay on the sequential
+    /// loop (too little work per step to share); [`Simulation::threads`]
+    /// tells which path runs.
+    ///
+    /// # Errors
+    /// [`SimError::Threads`] for `n = 0` or if the threads cannot be started.
+    pub fn set_threads(&mut self, n: usize) -> Result<(), SimError> {
+        let refuse = |reason: String| SimError::Threads { threads: n, reason };
+        if n == 0 {
+            return Err(refuse("at least one thread is needed".into()));
+        }
+        if n == 1 || self.agents.len() < PARALLEL_MIN_AGENTS {
+            self.par = None;
+            return Ok(());
+        }
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .thread_name(|i| format!("rotorsync-step-{i}"))
+            .build()
+            .map_err(|e| refuse(e.to_string()))?;
+        self.set_thread_pool(Arc::new(pool));
+        Ok(())
+    }
+
+    /// Steps the agents of each step on `pool`'s threads (a pool shared with
+    /// other simulations or other work; nested use is fine: a simulation
+    /// stepped from inside `pool` shares its threads instead of adding its
+    /// own). Same rules as [`Simulation::set_threads`]: a pool of one thread
+    /// or a team of fewer than [`PARALLEL_MIN_AGENTS`] agents keeps the
+    /// sequential loop.
+    pub fn set_thread_pool(&mut self, pool: Arc<rayon::ThreadPool>) {
+        let n = self.agents.len();
+        self.par = (pool.current_num_threads() > 1 && n >= PARALLEL_MIN_AGENTS)
+            .then(|| par::Parallel::new(pool, n));
+    }
+
+    /// Threads the agents are stepped on: 1 on the sequential loop.
+    pub fn threads(&self) -> usize {
+        self.par.as_ref().map_or(1, par::Parallel::threads)
+    }
+
+    /// The pool the agents are stepped on (`None` on the sequential loop).
+    /// Stepping from inside it (`pool.install(|| sim.run())`) saves the
+    /// hand-over to the pool at every phase of every step.
+    pub fn thread_pool(&self) -> Option<&Arc<rayon::ThreadPool>> {
+        self.par.as_ref().map(par::Parallel::pool)
     }
 
     /// The scenario.
@@ -366,9 +636,20 @@ impl<S: TraceSink> Simulation<S> {
 
     /// Fills the team snapshot at time t: channels and formation offsets.
     fn snapshot(&mut self, t: f64) {
+        if let Some(par) = &mut self.par {
+            let heading = match self.sc.leader {
+                Some(l) => {
+                    let s = sample_agent(&mut self.agents[l]);
+                    self.heading
+                        .update(s.q[0], s.q[1], s.qd[0], s.qd[1], s.q[3])
+                }
+                None => 0.0,
+            };
+            par.snapshot(&mut self.agents, &mut self.team, &self.sc, heading, t);
+            return;
+        }
         for (i, a) in self.agents.iter_mut().enumerate() {
-            let trig = *a.trig.get_or_insert_with(|| EulerTrig::of(&a.state));
-            self.team[i] = channel_sample(&a.state, &trig);
+            self.team[i] = sample_agent(a);
         }
         let heading = match self.sc.leader {
             Some(l) => {
@@ -396,43 +677,17 @@ impl<S: TraceSink> Simulation<S> {
         }
         let graph = graphs.get(self.graph_idx).map(|g| &g.1);
         let (law, leader) = (self.sc.formation_law, self.sc.leader);
-        for i in 0..self.agents.len() {
-            let a = &mut self.agents[i];
-            let view = TeamView::new(i, &self.team, graph, leader, law);
-            let own = OwnView {
-                t,
-                state: &a.state,
-                att: [a.state[3], a.state[4], a.state[5]],
-                // (sin ψ, cos ψ) from the snapshot just taken.
-                psi_sin_cos: a
-                    .trig
-                    .map_or_else(|| crate::math::sin_cos(a.state[5]), |tr| tr.psi_sin_cos()),
-            };
-            let (demand, rotor_cmd) = match a.ctrl.update(&view, &own) {
-                Command::Wrench(w) => (w, None),
-                Command::RotorSpeeds(o) => {
-                    let sq = [o[0] * o[0], o[1] * o[1], o[2] * o[2], o[3] * o[3]];
-                    (mix(&a.vehicle, &sq), Some(o))
-                }
-            };
-            let v = &a.vehicle;
-            let sq = match rotor_cmd {
-                Some(o) => [o[0] * o[0], o[1] * o[1], o[2] * o[2], o[3] * o[3]],
-                None => unmix(v, &demand),
-            };
-            let lo = v.omega_min.unwrap_or(0.0);
-            let hi = v.omega_max.unwrap_or(f64::INFINITY);
-            let feasible = sq.iter().all(|&s| s >= lo * lo && s <= hi * hi);
-            self.metrics.demand(i, &demand, &sq, feasible);
-            a.omega_cmd = speeds_from_squares(&sq, lo, hi);
-            a.applied = if v.uses_rotor_model() || rotor_cmd.is_some() {
-                let o = a.omega_cmd;
-                mix(v, &[o[0] * o[0], o[1] * o[1], o[2] * o[2], o[3] * o[3]])
-            } else {
-                demand
-            };
-            if v.motor_tau.is_none() {
-                a.state[12..16].copy_from_slice(&a.omega_cmd);
+        if let Some(par) = &mut self.par {
+            par.control(&mut self.agents, &self.team, graph, leader, law, t);
+            // Per-agent slots, folded in agent order on this thread.
+            for (i, d) in par.demands().enumerate() {
+                self.metrics.demand(i, &d.demand, &d.omega_sq, d.feasible);
+            }
+        } else {
+            for i in 0..self.agents.len() {
+                let view = TeamView::new(i, &self.team, graph, leader, law);
+                let d = control_agent(&mut self.agents[i], &view, t);
+                self.metrics.demand(i, &d.demand, &d.omega_sq, d.feasible);
             }
         }
         self.control_samples += 1;
@@ -463,146 +718,21 @@ impl<S: TraceSink> Simulation<S> {
         }
     }
 
-    fn check(&self, i: usize, t: f64, prev: &AgentState) -> Option<Failure> {
-        let s = &self.agents[i].state;
-        let b = &self.sc.sim.bounds;
-        let fail = |k: usize, reason: String| {
-            Some(Failure {
-                t,
-                agent: self.ids[i].clone(),
-                state: STATE_NAMES[k].to_string(),
-                value: s[k],
-                reason,
-            })
-        };
-        let _ = prev;
-        if within_bounds(s, b) {
-            return None;
-        }
-        if let Some(k) = s[..12].iter().position(|x| !x.is_finite()) {
-            return fail(k, "not finite (NaN or Inf)".into());
-        }
-        for k in 0..3 {
-            if s[k].abs() > b.max_position {
-                return fail(k, format!("position beyond ±{} m", b.max_position));
-            }
-            if s[6 + k].abs() > b.max_speed {
-                return fail(6 + k, format!("speed beyond ±{} m/s", b.max_speed));
-            }
-            if s[9 + k].abs() > b.max_rate {
-                return fail(9 + k, format!("angular rate beyond ±{} rad/s", b.max_rate));
-            }
-        }
-        if s[4].abs() > b.max_tilt {
-            return fail(
-                4,
-                format!(
-                    "|theta| beyond {:.1}°: Euler kinematics near gimbal lock (tan θ, 1/cos θ)",
-                    b.max_tilt.to_degrees()
-                ),
-            );
-        }
-        None
-    }
-
-    /// Integrates all agents over one step from time t.
+    /// Integrates all agents over one step from time t; on a divergence,
+    /// the failing agent keeps its state at t and later agents are not moved
+    /// (the parallel path reproduces this, see `par`).
     fn integrate(&mut self, t: f64) -> Option<Failure> {
-        let dt = self.sc.sim.dt;
-        let kind = self.sc.sim.integrator;
-        let dopri = self.sc.sim.dopri;
-        for i in 0..self.agents.len() {
-            let ds = &self.sc.agents[i].disturbances;
-            let a = &mut self.agents[i];
-            if kind == IntegratorKind::Rk4 && a.vehicle.motor_tau.is_none() {
-                // Fast path, same numbers as the general closure below: the
-                // rotor states have zero derivative (held at the command), so
-                // only the 12 rigid-body states are integrated, and the first
-                // stage reuses the snapshot's trigonometry.
-                let trig = a.trig.take().unwrap_or_else(|| EulerTrig::of(&a.state));
-                let (plant, applied) = (&a.plant, &a.applied);
-                let omega_r = net_speed(&a.omega_cmd);
-                let mut body = [0.0; 12];
-                body.copy_from_slice(&a.state[..12]);
-                let k1 = rigid_body_derivatives_trig(
-                    plant,
-                    &body,
-                    &trig,
-                    applied,
-                    &wind_at(ds, t),
-                    omega_r,
-                );
-                let mut f = |tt: f64, y: &[f64; 12]| -> [f64; 12] {
-                    rigid_body_derivatives(plant, y, applied, &wind_at(ds, tt), omega_r)
-                };
-                let next = rk4_step_from_k1(&mut f, t, &body, dt, &k1);
-                a.state[..12].copy_from_slice(&next);
-                if !within_bounds(&a.state, &self.sc.sim.bounds)
-                    && let Some(fail) = self.check(i, t + dt, &self.agents[i].state)
-                {
-                    self.agents[i].state[..12].copy_from_slice(&body);
-                    return Some(Failure { t, ..fail });
-                }
-                for x in &mut self.agents[i].state[12..16] {
-                    *x += 0.0; // as RK4 of a zero derivative does to −0.0
-                }
-                continue;
+        let (sc, ids) = (&*self.sc, &self.ids);
+        if let Some(par) = &mut self.par {
+            return par.integrate(&mut self.agents, sc, ids, t);
+        }
+        for (i, a) in self.agents.iter_mut().enumerate() {
+            if let Some(f) = integrate_agent(a, &sc.agents[i].disturbances, &sc.sim, t) {
+                return Some(Failure {
+                    agent: ids[i].clone(),
+                    ..f
+                });
             }
-            let prev = a.state;
-            let plant = a.plant;
-            let applied = a.applied;
-            let cmd = a.omega_cmd;
-            let vehicle = &a.vehicle;
-            let lag = vehicle.motor_tau;
-            a.trig = None;
-            let mut f = |tt: f64, y: &AgentState| -> AgentState {
-                let wind = wind_at(ds, tt);
-                let mut body = [0.0; 12];
-                body.copy_from_slice(&y[..12]);
-                let (w, omega) = match lag {
-                    Some(_) => {
-                        let o = [y[12], y[13], y[14], y[15]];
-                        (
-                            mix(
-                                vehicle,
-                                &[o[0] * o[0], o[1] * o[1], o[2] * o[2], o[3] * o[3]],
-                            ),
-                            o,
-                        )
-                    }
-                    None => (applied, cmd),
-                };
-                let d = rigid_body_derivatives(&plant, &body, &w, &wind, net_speed(&omega));
-                let mut out = [0.0; 16];
-                out[..12].copy_from_slice(&d);
-                if let Some(tau) = lag {
-                    for k in 0..4 {
-                        out[12 + k] = (cmd[k] - y[12 + k]) / tau;
-                    }
-                }
-                out
-            };
-            match kind {
-                IntegratorKind::Rk4 => a.state = rk4_step(&mut f, t, &a.state, dt),
-                IntegratorKind::Dopri5 => {
-                    match dopri5_integrate(&mut f, t, t + dt, &a.state, &mut a.h_adapt, &dopri) {
-                        Ok(s) => a.state = s,
-                        Err(e) => {
-                            return Some(Failure {
-                                t,
-                                agent: self.ids[i].clone(),
-                                state: "integrator".into(),
-                                value: e.h,
-                                reason: e.to_string(),
-                            });
-                        }
-                    }
-                }
-            }
-            if let Some(fail) = self.check(i, t + dt, &prev) {
-                self.agents[i].state = prev;
-                return Some(Failure { t, ..fail });
-            }
-            let _ = prev;
         }
         None
     }
