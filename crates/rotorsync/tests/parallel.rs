@@ -1,0 +1,250 @@
+//! Issue 10, item 5: multi-core stepping. A 200-agent swarm (leader and
+//! followers on a random sparse graph) stepped on one thread and on two
+//! gives bit-identical traces, metrics and final states, on both integrators
+//! and whether the caller steps from inside the pool or from outside it; a
+//! divergence on the parallel path reports the same time, agent and state
+//! (the lowest-index failing agent) and leaves the same trace and states as
+//! one thread does.
+
+#[path = "common/swarm.rs"]
+mod swarm;
+
+use rotorsync::sim::{Failure, PARALLEL_MIN_AGENTS};
+use rotorsync::{Outcome, Scenario, Simulation, Trace};
+use swarm::Swarm;
+
+fn scenario(sw: &Swarm) -> Scenario {
+    let src = sw.toml();
+    Scenario::from_toml_str(&src, "swarm").unwrap_or_else(|e| panic!("refused: {e}\n{src}"))
+}
+
+/// How the run is driven.
+#[derive(Clone, Copy, Debug)]
+enum Drive {
+    /// `set_threads(n)`, then `run()` from this thread (each phase handed
+    /// over to the pool).
+    Threads(usize),
+    /// `set_threads(n)`, then `run()` from inside the simulation's pool.
+    InsidePool(usize),
+}
+
+struct Run {
+    outcome: Outcome,
+    trace: Trace,
+    finals: Vec<[f64; 16]>,
+    threads: usize,
+}
+
+fn run(sc: &Scenario, drive: Drive) -> Run {
+    let mut sim = Simulation::with_sink(sc.clone(), Trace::new()).expect("builds");
+    let outcome = match drive {
+        Drive::Threads(n) => {
+            sim.set_threads(n).expect("threads");
+            sim.run()
+        }
+        Drive::InsidePool(n) => {
+            sim.set_threads(n).expect("threads");
+            let pool = sim.thread_pool().cloned().expect("a pool");
+            pool.install(|| sim.run())
+        }
+    };
+    let finals = sim.states().copied().collect();
+    let threads = sim.threads();
+    Run {
+        outcome,
+        trace: sim.into_sink(),
+        finals,
+        threads,
+    }
+}
+
+fn bits(v: &[f64]) -> Vec<u64> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+fn failure_bits(f: &Option<Failure>) -> Option<(u64, String, String, u64, String)> {
+    f.as_ref().map(|f| {
+        (
+            f.t.to_bits(),
+            f.agent.clone(),
+            f.state.clone(),
+            f.value.to_bits(),
+            f.reason.clone(),
+        )
+    })
+}
+
+/// Everything a run produces, bit for bit.
+fn assert_identical(a: &Run, b: &Run, what: &str) {
+    assert_eq!(a.outcome.steps, b.outcome.steps, "{what}: steps");
+    assert_eq!(
+        a.outcome.t_end.to_bits(),
+        b.outcome.t_end.to_bits(),
+        "{what}: t_end"
+    );
+    assert_eq!(
+        failure_bits(&a.outcome.failure),
+        failure_bits(&b.outcome.failure),
+        "{what}: failure"
+    );
+    assert_eq!(a.trace.columns, b.trace.columns, "{what}: trace columns");
+    assert_eq!(a.trace.rows(), b.trace.rows(), "{what}: trace rows");
+    for k in 0..a.trace.rows() {
+        assert!(
+            bits(a.trace.row(k)) == bits(b.trace.row(k)),
+            "{what}: trace row {k} (t = {}) differs",
+            a.trace.row(k)[0]
+        );
+    }
+    // serde_json writes the shortest text that reads back to the same bits.
+    assert_eq!(
+        serde_json::to_string(&a.outcome.metrics).unwrap(),
+        serde_json::to_string(&b.outcome.metrics).unwrap(),
+        "{what}: metrics"
+    );
+    for (i, (x, y)) in a.finals.iter().zip(&b.finals).enumerate() {
+        assert!(bits(x) == bits(y), "{what}: final state of agent {i}");
+    }
+}
+
+#[test]
+fn two_threads_step_a_200_agent_swarm_bit_identically() {
+    let sc = scenario(&Swarm::default());
+    assert!(sc.agents.len() >= PARALLEL_MIN_AGENTS);
+    let one = run(&sc, Drive::Threads(1));
+    assert!(one.outcome.failure.is_none(), "{:?}", one.outcome.failure);
+    assert_eq!(one.threads, 1);
+    assert_eq!(one.trace.rows(), 301);
+    for drive in [Drive::Threads(2), Drive::InsidePool(2), Drive::Threads(3)] {
+        let par = run(&sc, drive);
+        assert!(par.threads > 1, "{drive:?}: the parallel path did not run");
+        assert_identical(&one, &par, &format!("{drive:?}"));
+    }
+    // The swarm moved (not a trivially equal hover): the leader's step.
+    let x = one.trace.column("L.x").unwrap();
+    assert!(x.last().unwrap().abs() > 1e-3, "leader x = {:?}", x.last());
+}
+
+#[test]
+fn two_threads_match_one_on_dopri5() {
+    let sc = scenario(&Swarm {
+        t_final: 0.1,
+        record_every: 0.004,
+        sim_extra: "integrator = \"dopri5\"\n".into(),
+        ..Swarm::default()
+    });
+    let one = run(&sc, Drive::Threads(1));
+    assert!(one.outcome.failure.is_none(), "{:?}", one.outcome.failure);
+    let two = run(&sc, Drive::InsidePool(2));
+    assert_eq!(two.threads, 2);
+    assert_identical(&one, &two, "dopri5");
+}
+
+#[test]
+fn a_divergence_on_two_threads_reports_the_lowest_failing_agent_as_one_thread_does() {
+    // F120, F121 (one chunk) and F150 (a later chunk) run away identically:
+    // they cross the position bound at the same step, mid-way between two
+    // trace rows. One thread stops at F120 and leaves F121… un-integrated.
+    let sw = Swarm {
+        t_final: 0.1,
+        record_every: 0.005,
+        runaways: vec![120, 121, 150],
+        ..Swarm::default()
+    };
+    let sc = scenario(&sw);
+    let one = run(&sc, Drive::Threads(1));
+    let f = one.outcome.failure.as_ref().expect("the runaways diverge");
+    assert_eq!(f.agent, "F120", "{f}");
+    assert_eq!(f.state, "x", "{f}");
+    assert!(f.reason.contains("position beyond"), "{f}");
+    let steps = one.outcome.steps;
+    assert!(
+        steps % 5 != 0,
+        "the failing step is not a trace row: {steps}"
+    );
+    // The last row is the last good state: agents before F120 moved on by
+    // the failing step, the others not (the sequential loop's semantics).
+    let last = one.trace.rows() - 1;
+    assert!(one.trace.row(last)[0] > one.trace.row(last - 1)[0]);
+    for drive in [Drive::Threads(2), Drive::InsidePool(2)] {
+        let two = run(&sc, drive);
+        assert_eq!(two.threads, 2);
+        assert_identical(&one, &two, &format!("divergence, {drive:?}"));
+    }
+
+    // Only the later-chunk runaway: it is the one reported, on both paths.
+    let sc = scenario(&Swarm {
+        runaways: vec![150],
+        ..sw
+    });
+    let one = run(&sc, Drive::Threads(1));
+    assert_eq!(one.outcome.failure.as_ref().unwrap().agent, "F150");
+    let two = run(&sc, Drive::Threads(2));
+    assert_identical(&one, &two, "divergence of F150");
+}
+
+#[test]
+fn small_teams_stay_on_the_sequential_loop() {
+    let sc = scenario(&Swarm {
+        n: PARALLEL_MIN_AGENTS - 1,
+        t_final: 0.05,
+        ..Swarm::default()
+    });
+    let mut sim = Simulation::new(sc.clone()).unwrap();
+    sim.set_threads(2).unwrap();
+    assert_eq!(sim.threads(), 1);
+    assert!(sim.thread_pool().is_none());
+    // A pool of one thread: sequential too.
+    let sc = scenario(&Swarm {
+        t_final: 0.05,
+        ..Swarm::default()
+    });
+    let mut sim = Simulation::new(sc).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    sim.set_thread_pool(std::sync::Arc::new(pool));
+    assert_eq!(sim.threads(), 1);
+    assert!(sim.set_threads(0).is_err());
+}
+
+#[test]
+fn a_shared_pool_steps_several_simulations_with_nested_parallelism() {
+    // Two simulations evaluated in parallel on one pool, each stepping its
+    // agents on the same pool (nested: no extra threads).
+    let sc = scenario(&Swarm {
+        t_final: 0.1,
+        ..Swarm::default()
+    });
+    let one = run(&sc, Drive::Threads(1));
+    let pool = std::sync::Arc::new(
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap(),
+    );
+    let runs: Vec<Run> = pool.install(|| {
+        use rayon::prelude::*;
+        (0..2)
+            .into_par_iter()
+            .map(|_| {
+                let mut sim = Simulation::with_sink(sc.clone(), Trace::new()).unwrap();
+                sim.set_thread_pool(pool.clone());
+                let outcome = sim.run();
+                let finals = sim.states().copied().collect();
+                let threads = sim.threads();
+                Run {
+                    outcome,
+                    trace: sim.into_sink(),
+                    finals,
+                    threads,
+                }
+            })
+            .collect()
+    });
+    for r in &runs {
+        assert_eq!(r.threads, 2);
+        assert_identical(&one, r, "nested on a shared pool");
+    }
+}
