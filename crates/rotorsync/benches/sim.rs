@@ -18,16 +18,30 @@
 //! Every scenario is built from TOML text with `Scenario::from_toml_str` and
 //! timed as `Simulation::new(&sc, false)` + `run()` (no trace).
 //!
+//! Multi-core stepping (group `par`, `run()` alone, from inside the
+//! simulation's pool as `rotorsync run` does, no trace), `{case}_{N}_t{threads}`:
+//!
+//! * `swarm_N`: a leader and N − 1 followers, each receiving from 1–2 random
+//!   earlier agents (the tests' swarm), with the team metrics as they are
+//!   (all pairs: O(N²) per control instant, on the calling thread);
+//! * `solo_N`: a leader, one follower and N − 2 agents flying the leader
+//!   cascade outside the team (`role = "solo"`): the stepping loop with
+//!   one pair of team metrics, i.e. the per-agent work alone.
+//!
 //! ```text
 //! CARGO_TARGET_DIR=/work/target-perf cargo bench -p rotorsync --bench sim
+//! CARGO_TARGET_DIR=/work/target-perf cargo bench -p rotorsync --bench sim -- par/
 //! ```
 
-use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 use rotorsync::integrate::rk4_step;
 use rotorsync::model::{PlantConstants, Vehicle, Wind, Wrench, rigid_body_derivatives};
 use rotorsync::{Scenario, Simulation};
 use std::hint::black_box;
 use std::time::Duration;
+
+#[path = "../tests/common/swarm.rs"]
+mod swarm;
 
 /// Open loop: hover thrust f_t = m·g held for 10 s.
 const HOVER: &str = r#"
@@ -140,6 +154,84 @@ fn bench_plain_rk4(c: &mut Criterion) {
     g.finish();
 }
 
+/// A leader, a follower and `n - 2` solo agents on the leader cascade, for
+/// `t_final` seconds: the per-agent work without the team metrics.
+fn solo_toml(n: usize, t_final: f64) -> String {
+    let mut s = format!(
+        "name = \"bench_solo\"\n[sim]\ndt = 0.001\nt_final = {t_final}\n\n\
+         [[agents]]\nid = \"L\"\ninitial = {{ altitude = 1.0 }}\n\
+         [agents.controller]\nkind = \"leader\"\n\
+         [agents.controller.references]\naltitude = \"1 + 0.5*u(t-1)\"\n\n\
+         [[agents]]\nid = \"F1\"\ninitial = {{ x = 0.3, altitude = 1.0 }}\n\
+         [agents.controller]\nkind = \"follower\"\n"
+    );
+    for k in 2..n {
+        let (x, y) = ((k as f64 * 0.7).cos() * 0.5, (k as f64 * 0.7).sin() * 0.5);
+        s += &format!(
+            "\n[[agents]]\nid = \"S{k}\"\nrole = \"solo\"\n\
+             initial = {{ x = {x}, y = {y}, altitude = 1.0 }}\n\
+             [agents.controller]\nkind = \"leader\"\n\
+             [agents.controller.references]\naltitude = \"1 + 0.5*u(t-0.01)\"\nx = \"{x}\"\ny = \"{y}\"\n"
+        );
+    }
+    s += "\n[graph]\nedges = [{ from = \"L\", to = \"F1\" }]\n";
+    s
+}
+
+/// `run()` alone on `threads` threads, from inside the pool.
+fn bench_par(c: &mut Criterion, name: &str, sc: &Scenario, threads: usize) {
+    let sc = std::sync::Arc::new(sc.clone());
+    let build = || {
+        let mut sim = Simulation::new(std::sync::Arc::clone(&sc)).unwrap();
+        sim.set_threads(threads).unwrap();
+        sim
+    };
+    let mut sim = build();
+    let out = match sim.thread_pool().cloned() {
+        Some(p) => p.install(|| sim.run()),
+        None => sim.run(),
+    };
+    assert!(out.failure.is_none(), "{name}: {:?}", out.failure);
+    let mut g = c.benchmark_group("par");
+    g.throughput(Throughput::Elements(
+        (sc.sim.steps * sc.agents.len()) as u64,
+    ));
+    g.bench_function(format!("{name}_t{threads}"), |b| {
+        b.iter_batched(
+            build,
+            |mut sim| match sim.thread_pool().cloned() {
+                Some(p) => p.install(|| black_box(sim.run().steps)),
+                None => black_box(sim.run().steps),
+            },
+            BatchSize::PerIteration,
+        )
+    });
+    g.finish();
+}
+
+fn benches_par(c: &mut Criterion) {
+    // About 2·10⁵ agent-steps per iteration.
+    let t_final = |n: usize| ((200_000 / n).max(20) as f64) * 1e-3;
+    for n in [16, 32, 64, 128, 1000, 10_000] {
+        let sc = scenario(&solo_toml(n, t_final(n)), "solo");
+        for threads in [1, 2] {
+            bench_par(c, &format!("solo_{n}"), &sc, threads);
+        }
+    }
+    for n in [100, 1000] {
+        let text = swarm::Swarm {
+            n,
+            t_final: t_final(n),
+            ..swarm::Swarm::default()
+        }
+        .toml();
+        let sc = scenario(&text, "swarm");
+        for threads in [1, 2] {
+            bench_par(c, &format!("swarm_{n}"), &sc, threads);
+        }
+    }
+}
+
 fn benches(c: &mut Criterion) {
     bench_plain_rk4(c);
     bench_scenario(c, "open_loop_hover_1", &scenario(HOVER, "hover"));
@@ -157,4 +249,12 @@ criterion_group! {
         .measurement_time(Duration::from_secs(4));
     targets = benches
 }
-criterion_main!(sim);
+criterion_group! {
+    name = par;
+    config = Criterion::default()
+        .sample_size(10)
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(3));
+    targets = benches_par
+}
+criterion_main!(sim, par);

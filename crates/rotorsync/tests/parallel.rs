@@ -159,7 +159,7 @@ fn a_divergence_on_two_threads_reports_the_lowest_failing_agent_as_one_thread_do
     assert!(f.reason.contains("position beyond"), "{f}");
     let steps = one.outcome.steps;
     assert!(
-        steps % 5 != 0,
+        !steps.is_multiple_of(5),
         "the failing step is not a trace row: {steps}"
     );
     // The last row is the last good state: agents before F120 moved on by

@@ -669,7 +669,13 @@ impl<S: TraceSink> Simulation<S> {
     }
 
     /// Control at a sampling instant: snapshot, controllers, rotor model.
-    fn control(&mut self, t: f64) {
+    ///
+    /// With `and_integrate` (a step without a trace row), the parallel path
+    /// also integrates each agent right after its own update (one fork-join
+    /// instead of two; a controller reads the snapshot, never another
+    /// agent's state) and returns the integration's outcome; `None`: not
+    /// integrated.
+    fn control(&mut self, t: f64, and_integrate: bool) -> Option<Option<Failure>> {
         self.snapshot(t);
         let graphs = &self.sc.graphs;
         while self.graph_idx + 1 < graphs.len() && t >= graphs[self.graph_idx + 1].0 {
@@ -677,8 +683,20 @@ impl<S: TraceSink> Simulation<S> {
         }
         let graph = graphs.get(self.graph_idx).map(|g| &g.1);
         let (law, leader) = (self.sc.formation_law, self.sc.leader);
+        let mut integrated = None;
         if let Some(par) = &mut self.par {
-            par.control(&mut self.agents, &self.team, graph, leader, law, t);
+            let team = par::TeamInputs {
+                team: &self.team,
+                graph,
+                leader,
+                law,
+            };
+            if and_integrate {
+                integrated =
+                    Some(par.control_integrate(&mut self.agents, team, &self.sc, &self.ids, t));
+            } else {
+                par.control(&mut self.agents, team, t);
+            }
             // Per-agent slots, folded in agent order on this thread.
             for (i, d) in par.demands().enumerate() {
                 self.metrics.demand(i, &d.demand, &d.omega_sq, d.feasible);
@@ -692,6 +710,7 @@ impl<S: TraceSink> Simulation<S> {
         }
         self.control_samples += 1;
         self.metrics.sample(t, &self.team);
+        integrated
     }
 
     /// Hands one row at time t to the trace sink; stops the run if it fails.
@@ -783,10 +802,11 @@ impl<S: TraceSink> Simulation<S> {
         if self.step < steps {
             let t = self.step as f64 * dt;
             // (The integer divisions of the two modulos cost more than a branch.)
-            if ce == 1 || self.step.is_multiple_of(ce) {
-                self.control(t);
-            }
             let recorded = self.recording && self.step.is_multiple_of(re);
+            let mut integrated = None;
+            if ce == 1 || self.step.is_multiple_of(ce) {
+                integrated = self.control(t, !recorded);
+            }
             if recorded {
                 self.record(t, false);
                 if self.phase == Phase::Done {
@@ -794,7 +814,11 @@ impl<S: TraceSink> Simulation<S> {
                     return false;
                 }
             }
-            if let Some(f) = self.integrate(t) {
+            let failure = match integrated {
+                Some(f) => f,
+                None => self.integrate(t),
+            };
+            if let Some(f) = failure {
                 // Keep the last good state in the trace (once).
                 if !recorded {
                     self.record(t, true);

@@ -21,10 +21,19 @@
 //!   matter), and the agents after k are put back from the state saved before
 //!   the step: the same states, the same failure, the same trace row.
 //!
+//! A control step is two fork-joins: the snapshot (after the leader's
+//! sample, for the formation heading), then each agent's update and, unless
+//! the step writes a trace row, its integration right after (a controller
+//! reads the snapshot, never another agent's state); a step with a trace
+//! row integrates in a third fork-join after the row.
+//!
 //! Nothing is allocated per step: the slots are sized when the path is set
-//! up, rayon's fork-join keeps its jobs on the stack.
+//! up, rayon's fork-join keeps its jobs on the stack. Stepping from outside
+//! the pool hands each fork-join over to it (rayon's injector, which takes
+//! a new block every 63 jobs, and a wake-up); from inside
+//! (`pool.install(|| sim.run())`, as `rotorsync run` does) neither.
 
-use super::{AgentRt, Demand, Failure, integrate_agent, sample_agent};
+use super::{AgentRt, Demand, Failure, control_agent, integrate_agent, sample_agent};
 use crate::control::{ChannelSample, TeamView};
 use crate::formation::FormationLaw;
 use crate::graph::Digraph;
@@ -54,6 +63,26 @@ struct Slot {
     prev: AgentState,
     /// Dormand–Prince step size before the step.
     prev_h: f64,
+}
+
+/// What every controller reads at a control instant.
+#[derive(Clone, Copy)]
+pub(super) struct TeamInputs<'a> {
+    /// The snapshot.
+    pub team: &'a [ChannelSample],
+    /// The graph in force.
+    pub graph: Option<&'a Digraph>,
+    /// The leader.
+    pub leader: Option<usize>,
+    /// How offsets enter the consensus sums.
+    pub law: FormationLaw,
+}
+
+impl TeamInputs<'_> {
+    #[inline(always)]
+    fn view(&self, i: usize) -> TeamView<'_> {
+        TeamView::new(i, self.team, self.graph, self.leader, self.law)
+    }
 }
 
 /// The pool and the per-agent slots of the parallel path.
@@ -125,16 +154,8 @@ impl Parallel {
     }
 
     /// Every agent's control update and rotor model at time t from the
-    /// snapshot `team`; the demands go to the slots.
-    pub(super) fn control(
-        &mut self,
-        agents: &mut [AgentRt],
-        team: &[ChannelSample],
-        graph: Option<&Digraph>,
-        leader: Option<usize>,
-        law: FormationLaw,
-        t: f64,
-    ) {
+    /// snapshot; the demands go to the slots.
+    pub(super) fn control(&mut self, agents: &mut [AgentRt], team: TeamInputs<'_>, t: f64) {
         let chunk = self.chunk;
         let slots = &mut self.slots;
         self.pool.install(|| {
@@ -144,11 +165,41 @@ impl Parallel {
                 .enumerate()
                 .for_each(|(c, (agents, slots))| {
                     for (k, (a, slot)) in agents.iter_mut().zip(slots).enumerate() {
-                        let view = TeamView::new(c * chunk + k, team, graph, leader, law);
-                        slot.demand = super::control_agent(a, &view, t);
+                        slot.demand = control_agent(a, &team.view(c * chunk + k), t);
                     }
                 });
         });
+    }
+
+    /// [`Parallel::control`], each agent integrated right after its update
+    /// (as [`Parallel::integrate`]).
+    pub(super) fn control_integrate(
+        &mut self,
+        agents: &mut [AgentRt],
+        team: TeamInputs<'_>,
+        sc: &Scenario,
+        ids: &[String],
+        t: f64,
+    ) -> Option<Failure> {
+        let chunk = self.chunk;
+        let slots = &mut self.slots;
+        let first = self.pool.install(|| {
+            agents
+                .par_chunks_mut(chunk)
+                .zip(slots.par_chunks_mut(chunk))
+                .enumerate()
+                .map(|(c, (agents, slots))| {
+                    let mut first = None;
+                    for (k, (a, slot)) in agents.iter_mut().zip(slots).enumerate() {
+                        let i = c * chunk + k;
+                        slot.demand = control_agent(a, &team.view(i), t);
+                        first = first.or(integrate_one(a, slot, i, sc, t));
+                    }
+                    first
+                })
+                .reduce(|| None, first_failure)
+        });
+        self.after_failure(agents, ids, first)
     }
 
     /// The demands of the last control instant, in agent order.
@@ -176,32 +227,50 @@ impl Parallel {
                 .map(|(c, (agents, slots))| {
                     let mut first = None;
                     for (k, (a, slot)) in agents.iter_mut().zip(slots).enumerate() {
-                        let i = c * chunk + k;
-                        slot.prev = a.state;
-                        slot.prev_h = a.h_adapt;
-                        let ds = &sc.agents[i].disturbances;
-                        if let Some(f) = integrate_agent(a, ds, &sc.sim, t)
-                            && first.is_none()
-                        {
-                            first = Some((i, f));
-                        }
+                        first = first.or(integrate_one(a, slot, c * chunk + k, sc, t));
                     }
                     first
                 })
                 .reduce(|| None, first_failure)
         });
+        self.after_failure(agents, ids, first)
+    }
+
+    /// After a parallel integration whose lowest failing agent is `first`:
+    /// the agents after it are put back to their states before the step
+    /// (not integrated, as in the sequential loop; their cached
+    /// trigonometry is dropped, it is recomputed from the state), and the
+    /// failure is named.
+    fn after_failure(
+        &self,
+        agents: &mut [AgentRt],
+        ids: &[String],
+        first: Option<(usize, Failure)>,
+    ) -> Option<Failure> {
         let (k, failure) = first?;
-        let failure = Failure {
-            agent: ids[k].clone(),
-            ..failure
-        };
         for (a, slot) in agents.iter_mut().zip(&self.slots).skip(k + 1) {
-            // Not integrated, as in the sequential loop (the cached
-            // trigonometry is dropped: it is recomputed from the state).
             a.state = slot.prev;
             a.h_adapt = slot.prev_h;
             a.trig = None;
         }
-        Some(failure)
+        Some(Failure {
+            agent: ids[k].clone(),
+            ..failure
+        })
     }
+}
+
+/// Integrates agent `a` (index `i`) from time t, saving its state before
+/// the step in its slot; its failure, if any.
+#[inline(always)]
+fn integrate_one(
+    a: &mut AgentRt,
+    slot: &mut Slot,
+    i: usize,
+    sc: &Scenario,
+    t: f64,
+) -> Option<(usize, Failure)> {
+    slot.prev = a.state;
+    slot.prev_h = a.h_adapt;
+    integrate_agent(a, &sc.agents[i].disturbances, &sc.sim, t).map(|f| (i, f))
 }
