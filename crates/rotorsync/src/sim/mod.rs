@@ -148,6 +148,8 @@ pub struct Simulation<S: TraceSink = NoTrace> {
     row: Vec<[f64; AGENT_WIDTH]>,
     /// The parallel path (`None`: one thread, the sequential loop).
     par: Option<par::Parallel>,
+    /// The failure of a parallel integration done with the control update.
+    fused_failure: Option<Failure>,
 }
 
 /// Whether a state passes every check of `Simulation::check` (the usual
@@ -466,6 +468,7 @@ impl<S: TraceSink> Simulation<S> {
             ids,
             sc,
             par: None,
+            fused_failure: None,
         };
         sim.reset_controllers();
         Ok(sim)
@@ -673,9 +676,9 @@ impl<S: TraceSink> Simulation<S> {
     /// With `and_integrate` (a step without a trace row), the parallel path
     /// also integrates each agent right after its own update (one fork-join
     /// instead of two; a controller reads the snapshot, never another
-    /// agent's state) and returns the integration's outcome; `None`: not
-    /// integrated.
-    fn control(&mut self, t: f64, and_integrate: bool) -> Option<Option<Failure>> {
+    /// agent's state), leaves the integration's failure in
+    /// `self.fused_failure` and returns true; false: not integrated.
+    fn control(&mut self, t: f64, and_integrate: bool) -> bool {
         self.snapshot(t);
         let graphs = &self.sc.graphs;
         while self.graph_idx + 1 < graphs.len() && t >= graphs[self.graph_idx + 1].0 {
@@ -683,7 +686,7 @@ impl<S: TraceSink> Simulation<S> {
         }
         let graph = graphs.get(self.graph_idx).map(|g| &g.1);
         let (law, leader) = (self.sc.formation_law, self.sc.leader);
-        let mut integrated = None;
+        let mut integrated = false;
         if let Some(par) = &mut self.par {
             let team = par::TeamInputs {
                 team: &self.team,
@@ -692,8 +695,9 @@ impl<S: TraceSink> Simulation<S> {
                 law,
             };
             if and_integrate {
-                integrated =
-                    Some(par.control_integrate(&mut self.agents, team, &self.sc, &self.ids, t));
+                self.fused_failure =
+                    par.control_integrate(&mut self.agents, team, &self.sc, &self.ids, t);
+                integrated = true;
             } else {
                 par.control(&mut self.agents, team, t);
             }
@@ -803,7 +807,7 @@ impl<S: TraceSink> Simulation<S> {
             let t = self.step as f64 * dt;
             // (The integer divisions of the two modulos cost more than a branch.)
             let recorded = self.recording && self.step.is_multiple_of(re);
-            let mut integrated = None;
+            let mut integrated = false;
             if ce == 1 || self.step.is_multiple_of(ce) {
                 integrated = self.control(t, !recorded);
             }
@@ -814,9 +818,10 @@ impl<S: TraceSink> Simulation<S> {
                     return false;
                 }
             }
-            let failure = match integrated {
-                Some(f) => f,
-                None => self.integrate(t),
+            let failure = if integrated {
+                self.fused_failure.take()
+            } else {
+                self.integrate(t)
             };
             if let Some(f) = failure {
                 // Keep the last good state in the trace (once).
