@@ -10,6 +10,11 @@
 //!
 //! Per step nothing is allocated: the team snapshot, the trace row and the
 //! metric accumulators are sized to the team at construction.
+//!
+//! From [`PARALLEL_MIN_AGENTS`] agents on, [`Simulation::set_threads`] (or
+//! [`Simulation::set_thread_pool`]) steps the agents of each step in
+//! parallel on a rayon pool, bit-identical to one thread (see `par.rs`);
+//! the default is one thread.
 
 mod par;
 pub mod trace;
