@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Bit-identity check of a refactor: runs every scenario of scenarios/paper/
 # and scenarios/examples/ with two builds of `rotorsync` and compares, byte
-# for byte, each trace.csv and each summary.json (less the two wall-clock
-# fields, wall_time_s and agent_steps_per_s). Also compares the GA on
+# for byte, each trace.csv, and each summary.json field by field (less the
+# two wall-clock fields, wall_time_s and agent_steps_per_s; fields the new
+# build adds are listed, every field of the base must be unchanged). Also compares the GA on
 # scenarios/paper/tune.toml (seed 1, 3 generations): best.toml and the
 # generations log.
 #
@@ -27,13 +28,31 @@ fi
 cargo build --release -q
 NEW_BIN="$root/target/release/rotorsync"
 
-strip_clock() {
-  python3 - "$1" <<'PY'
+# Compares two summary.json files: every field of the base must be in the
+# new one with the same value (less the two wall-clock fields); fields only
+# the new one has are listed (an added metric), not counted as a difference.
+same_summary() {
+  python3 - "$1" "$2" <<'PY'
 import json, sys
-d = json.load(open(sys.argv[1]))
-for k in ("wall_time_s", "agent_steps_per_s"):
-    d.pop(k, None)
-print(json.dumps(d, sort_keys=True, indent=1))
+a, b = (json.load(open(p)) for p in sys.argv[1:3])
+for d in (a, b):
+    for k in ("wall_time_s", "agent_steps_per_s"):
+        d.pop(k, None)
+added, differs = [], []
+def walk(x, y, path):
+    if isinstance(x, dict) and isinstance(y, dict):
+        for k in x:
+            if k not in y:
+                differs.append(path + k + " (missing)")
+            else:
+                walk(x[k], y[k], path + k + ".")
+        added.extend(path + k for k in y if k not in x)
+    elif x != y:
+        differs.append(path.rstrip("."))
+walk(a, b, "")
+if added:
+    print("added: " + ", ".join(sorted(set(added))))
+sys.exit(1 if differs else 0)
 PY
 }
 
@@ -56,7 +75,7 @@ for f in scenarios/paper/*.toml scenarios/examples/*.toml; do
     a="$work/base/$name/$out" b="$work/new/$name/$out"
     if [ ! -e "$a" ] && [ ! -e "$b" ]; then continue; fi
     if [ $out = summary.json ]; then
-      if ! cmp -s <(strip_clock "$a") <(strip_clock "$b"); then
+      if ! same_summary "$a" "$b" >> "$work/added.txt"; then
         echo "DIFFERS: $f $out"; fail=1
       fi
     elif ! cmp -s "$a" "$b"; then
@@ -78,6 +97,9 @@ if ! cmp -s <(cut -d, -f1-5 "$work/base/tune/history.csv") <(cut -d, -f1-5 "$wor
   echo "DIFFERS: tune history.csv"; fail=1
 fi
 
+if [ -s "$work/added.txt" ]; then
+  sort -u "$work/added.txt" | sed 's/^/summary.json fields /'
+fi
 if [ $fail = 0 ]; then
   echo "identical: $n scenarios (trace.csv, summary.json) and the GA's best.toml, history.csv (less wall_time_s)"
 fi
