@@ -222,13 +222,10 @@ impl ControllerConfig for FollowerConfig {
         "follower (consensus)"
     }
 
-    fn build(&self, ctx: &BuildContext<'_>) -> Result<Box<dyn Controller>, ControlError> {
-        Ok(Box::new(Follower::new(
-            self,
-            ctx.dt,
-            ctx.vehicle.m,
-            ctx.vehicle.g,
-        )?))
+    type Runtime = Follower;
+
+    fn build(&self, ctx: &BuildContext<'_>) -> Result<Follower, ControlError> {
+        Follower::new(self, ctx.dt, ctx.vehicle.m, ctx.vehicle.g)
     }
 }
 

@@ -307,8 +307,10 @@ impl ControllerConfig for LeaderConfig {
         "leader (NLPID + IADRC cascade)"
     }
 
-    fn build(&self, ctx: &BuildContext<'_>) -> Result<Box<dyn Controller>, ControlError> {
-        Ok(Box::new(Leader::new(self, ctx.dt, ctx.vehicle.g)?))
+    type Runtime = Leader;
+
+    fn build(&self, ctx: &BuildContext<'_>) -> Result<Leader, ControlError> {
+        Leader::new(self, ctx.dt, ctx.vehicle.g)
     }
 }
 

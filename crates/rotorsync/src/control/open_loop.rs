@@ -92,12 +92,14 @@ impl ControllerConfig for OpenLoopConfig {
         }
     }
 
-    fn build(&self, _: &BuildContext<'_>) -> Result<Box<dyn Controller>, ControlError> {
-        Ok(Box::new(OpenLoop {
+    type Runtime = OpenLoop;
+
+    fn build(&self, _: &BuildContext<'_>) -> Result<OpenLoop, ControlError> {
+        Ok(OpenLoop {
             rows: self.rows.clone(),
             rotor: self.rotor,
             next: 0,
-        }))
+        })
     }
 }
 

@@ -11,6 +11,8 @@
 //! [`ControllerConfig`]), then in `control/mod.rs` declare the module and add
 //! one line to the `controllers!` list.
 
+#[cfg(doc)]
+use super::AgentController;
 use super::controller::{BuildContext, Controller};
 use super::iadrc::ControlError;
 use super::{CommandLimits, ConsensusGains, ControllerSpec, IadrcParams};
@@ -38,8 +40,10 @@ pub trait ControllerConfig: Sized {
     fn parse(table: toml::Table, ctx: &ParseContext<'_>) -> Result<Self, ScenarioError>;
     /// A short description, e.g. `leader (NLPID + IADRC cascade)`.
     fn describe(&self) -> &'static str;
+    /// The runtime controller's type.
+    type Runtime: Controller;
     /// The runtime controller.
-    fn build(&self, ctx: &BuildContext<'_>) -> Result<Box<dyn Controller>, ControlError>;
+    fn build(&self, ctx: &BuildContext<'_>) -> Result<Self::Runtime, ControlError>;
 }
 
 /// Generates [`ControllerSpec`] (one variant per kind plus `None`) and its
@@ -95,10 +99,53 @@ macro_rules! controllers {
             }
 
             /// The runtime controller.
-            pub fn build(&self, ctx: &$crate::control::BuildContext<'_>) -> Result<Box<dyn $crate::control::Controller>, $crate::control::ControlError> {
+            pub fn build(&self, ctx: &$crate::control::BuildContext<'_>) -> Result<AgentController, $crate::control::ControlError> {
+                Ok(match self {
+                    ControllerSpec::None => AgentController::Idle($crate::control::Idle),
+                    $(ControllerSpec::$variant(c) => AgentController::$variant(Box::new(c.build(ctx)?)),)+
+                })
+            }
+        }
+
+        /// An agent's runtime controller: one of the kinds, dispatched
+        /// statically (the stepping loop's calls inline), or a user's own.
+        #[derive(Debug)]
+        pub enum AgentController {
+            /// No controller.
+            Idle($crate::control::Idle),
+            $(
+                #[doc = concat!("Built from [`", stringify!($config), "`].")]
+                $variant(Box<<$config as $crate::control::ControllerConfig>::Runtime>),
+            )+
+            /// A controller from outside the library.
+            Custom(Box<dyn $crate::control::Controller>),
+        }
+
+        impl $crate::control::Controller for AgentController {
+            #[inline]
+            fn reset(&mut self, team: &$crate::control::TeamView<'_>, own: &$crate::control::OwnView<'_>) {
                 match self {
-                    ControllerSpec::None => Ok(Box::new($crate::control::Idle)),
-                    $(ControllerSpec::$variant(c) => c.build(ctx),)+
+                    AgentController::Idle(c) => c.reset(team, own),
+                    $(AgentController::$variant(c) => $crate::control::Controller::reset(c.as_mut(), team, own),)+
+                    AgentController::Custom(c) => c.reset(team, own),
+                }
+            }
+
+            #[inline]
+            fn update(&mut self, team: &$crate::control::TeamView<'_>, own: &$crate::control::OwnView<'_>) -> $crate::control::Command {
+                match self {
+                    AgentController::Idle(c) => c.update(team, own),
+                    $(AgentController::$variant(c) => $crate::control::Controller::update(c.as_mut(), team, own),)+
+                    AgentController::Custom(c) => c.update(team, own),
+                }
+            }
+
+            #[inline]
+            fn targets(&self) -> [f64; 4] {
+                match self {
+                    AgentController::Idle(c) => c.targets(),
+                    $(AgentController::$variant(c) => $crate::control::Controller::targets(c.as_ref()),)+
+                    AgentController::Custom(c) => c.targets(),
                 }
             }
         }

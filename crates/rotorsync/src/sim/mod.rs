@@ -26,7 +26,8 @@ pub use trace::{
 };
 
 use crate::control::{
-    BuildContext, ChannelSample, Command, ControlError, Controller, OwnView, TeamView,
+    AgentController, BuildContext, ChannelSample, Command, ControlError, Controller, OwnView,
+    TeamView,
 };
 use crate::formation::HeadingTracker;
 use crate::integrate::{IntegratorKind, dopri5_integrate, rk4_step, rk4_step_from_k1};
@@ -111,7 +112,7 @@ struct AgentRt {
     state: AgentState,
     applied: Wrench,
     omega_cmd: [f64; 4],
-    ctrl: Box<dyn Controller>,
+    ctrl: AgentController,
     role: Role,
     h_adapt: f64,
     /// Trigonometry of the current `state` (computed by the snapshot, reused
@@ -504,7 +505,7 @@ impl<S: TraceSink> Simulation<S> {
     /// scenario file, e.g. a user's own through the [`Controller`] seam) and
     /// resets it: its team view is the last control instant's snapshot.
     pub fn set_controller(&mut self, i: usize, ctrl: Box<dyn Controller>) {
-        self.agents[i].ctrl = ctrl;
+        self.agents[i].ctrl = AgentController::Custom(ctrl);
         self.reset_controller(i, self.time());
     }
 
