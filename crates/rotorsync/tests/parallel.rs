@@ -48,13 +48,20 @@ fn run(sc: &Scenario, drive: Drive) -> Run {
             pool.install(|| sim.run())
         }
     };
-    let finals = sim.states().copied().collect();
-    let threads = sim.threads();
-    Run {
-        outcome,
-        trace: sim.into_sink(),
-        finals,
-        threads,
+    Run::of(outcome, sim)
+}
+
+impl Run {
+    /// The outcome and what the simulation holds at its end.
+    fn of(outcome: Outcome, sim: Simulation<Trace>) -> Run {
+        let finals = sim.states().copied().collect();
+        let threads = sim.threads();
+        Run {
+            outcome,
+            trace: sim.into_sink(),
+            finals,
+            threads,
+        }
     }
 }
 
@@ -232,14 +239,7 @@ fn a_shared_pool_steps_several_simulations_with_nested_parallelism() {
                 let mut sim = Simulation::with_sink(sc.clone(), Trace::new()).unwrap();
                 sim.set_thread_pool(pool.clone());
                 let outcome = sim.run();
-                let finals = sim.states().copied().collect();
-                let threads = sim.threads();
-                Run {
-                    outcome,
-                    trace: sim.into_sink(),
-                    finals,
-                    threads,
-                }
+                Run::of(outcome, sim)
             })
             .collect()
     });

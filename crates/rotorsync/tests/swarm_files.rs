@@ -7,75 +7,28 @@ mod common;
 use common::scenario;
 use rotorsync::{Scenario, Simulation};
 
-const GENERATED: &str = r#"
-[sim]
-dt = 0.001
-t_final = 1.0
+/// The leader, shared by both forms.
+const LEADER: &str = include_str!("fixtures/swarm_leader.toml");
 
-[[agents]]
-id = "L"
-initial = { altitude = 1.0 }
-controller = { kind = "leader", references = { altitude = "1.5" } }
+/// Four followers from a group and a generated graph.
+const GROUP: &str = include_str!("fixtures/swarm_group.toml");
 
-[[groups]]
-count = 4
-id = "F{i}"
-controller = { kind = "follower", gains = { k_x = 3.0 } }
-initial = { layout = "line", spacing = 1.0, start = [1.0, 0.5, 1.0] }
-psi = 0.25
-formation = { layout = "points", points = [[-1.0, 1.0, 0.0], [-1.0, -1.0, 0.0], [-2.0, 2.0, 0.0], [-2.0, -2.0, 0.0]] }
+/// The same, written out by hand.
+const HAND_WRITTEN: &str = include_str!("fixtures/swarm_by_hand.toml");
 
-[graph]
-generate = { kind = "chain" }
-edges = [{ from = "L", to = "F3" }]
-"#;
+/// The group form and the hand-written form, each after the leader.
+fn generated() -> String {
+    format!("{LEADER}{GROUP}")
+}
 
-const BY_HAND: &str = r#"
-[sim]
-dt = 0.001
-t_final = 1.0
-
-[[agents]]
-id = "L"
-initial = { altitude = 1.0 }
-controller = { kind = "leader", references = { altitude = "1.5" } }
-
-[[agents]]
-id = "F1"
-initial = { x = 1.0, y = 0.5, altitude = 1.0, psi = 0.25 }
-controller = { kind = "follower", gains = { k_x = 3.0 } }
-formation = { x = -1.0, y = 1.0 }
-
-[[agents]]
-id = "F2"
-initial = { x = 2.0, y = 0.5, altitude = 1.0, psi = 0.25 }
-controller = { kind = "follower", gains = { k_x = 3.0 } }
-formation = { x = -1.0, y = -1.0 }
-
-[[agents]]
-id = "F3"
-initial = { x = 3.0, y = 0.5, altitude = 1.0, psi = 0.25 }
-controller = { kind = "follower", gains = { k_x = 3.0 } }
-formation = { x = -2.0, y = 2.0 }
-
-[[agents]]
-id = "F4"
-initial = { x = 4.0, y = 0.5, altitude = 1.0, psi = 0.25 }
-controller = { kind = "follower", gains = { k_x = 3.0 } }
-formation = { x = -2.0, y = -2.0 }
-
-[graph]
-edges = [
-  { from = "L", to = "F1" }, { from = "F1", to = "F2" },
-  { from = "F2", to = "F3" }, { from = "F3", to = "F4" },
-  { from = "L", to = "F3" },
-]
-"#;
+fn by_hand() -> String {
+    format!("{LEADER}{HAND_WRITTEN}")
+}
 
 #[test]
 fn a_group_and_a_generated_graph_equal_the_file_written_by_hand() {
-    let generated = scenario(GENERATED, "s");
-    let by_hand = scenario(BY_HAND, "s");
+    let generated = scenario(&generated(), "s");
+    let by_hand = scenario(&by_hand(), "s");
     assert_eq!(generated.agents.len(), 5);
     assert_eq!(generated, by_hand);
     let a = Simulation::new(generated).unwrap().run();
@@ -89,7 +42,7 @@ fn a_group_and_a_generated_graph_equal_the_file_written_by_hand() {
 
 #[test]
 fn nearest_and_random_graphs_load_and_keep_the_leader_root() {
-    let src = GENERATED.replace(
+    let src = generated().replace(
         r#"generate = { kind = "chain" }"#,
         r#"generate = { kind = "nearest", k = 2, by = "formation" }"#,
     );
@@ -110,7 +63,7 @@ fn nearest_and_random_graphs_load_and_keep_the_leader_root() {
     let mut f1: Vec<usize> = g.neighbors_in(1).map(|(j, _)| j).collect();
     f1.sort_unstable();
     assert_eq!(f1, [0, 3]);
-    let src = GENERATED.replace(
+    let src = generated().replace(
         r#"generate = { kind = "chain" }"#,
         r#"generate = { kind = "random_in", k = 2, seed = 9 }"#,
     );
@@ -180,13 +133,13 @@ fn bad_group_and_generator_parameters_are_refused_with_the_field() {
             "is given more than once",
         ),
     ] {
-        let src = GENERATED.replacen(from, to, 1);
-        assert_ne!(src, GENERATED, "{from}");
+        let src = generated().replacen(from, to, 1);
+        assert_ne!(src, generated(), "{from}");
         let e = refusal(&src);
         assert!(e.contains(says), "{to}: {e}");
         assert_eq!(e.lines().count(), 1, "{e}");
     }
     // A member's id that a hand-written agent already has.
-    let src = GENERATED.replace("[[groups]]", "[[agents]]\nid = \"F2\"\n\n[[groups]]");
+    let src = generated().replace("[[groups]]", "[[agents]]\nid = \"F2\"\n\n[[groups]]");
     assert!(refusal(&src).contains("agent id `F2` is used twice"));
 }

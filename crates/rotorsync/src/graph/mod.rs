@@ -207,17 +207,7 @@ impl Digraph {
     /// receives (`rows[i][j] = a_ij`, Eq. 5). The matrix must be square with
     /// a zero diagonal and finite non-negative entries; zeros mean no edge.
     pub fn from_adjacency<R: AsRef<[f64]>>(rows: &[R]) -> Result<Self, GraphError> {
-        let n = rows.len();
-        let mut kept = Vec::new();
-        for (i, row) in rows.iter().enumerate() {
-            let row = row.as_ref();
-            if row.len() != n {
-                return Err(GraphError::NotSquare {
-                    row: i,
-                    len: row.len(),
-                    rows: n,
-                });
-            }
+        Self::from_square(rows, |i, row, kept| {
             for (j, &value) in row.iter().enumerate() {
                 if i == j {
                     if value != 0.0 {
@@ -233,8 +223,8 @@ impl Digraph {
                     kept.push((i, j, value));
                 }
             }
-        }
-        Ok(Self::build(n, kept))
+            Ok(())
+        })
     }
 
     /// Builds a graph from its Laplacian `L = Δ − A` (Eq. 8), as the paper
@@ -242,17 +232,7 @@ impl Digraph {
     /// equal to the row's in-degree (rows sum to zero, checked to a relative
     /// tolerance of 1e-9).
     pub fn from_laplacian<R: AsRef<[f64]>>(rows: &[R]) -> Result<Self, GraphError> {
-        let n = rows.len();
-        let mut kept = Vec::new();
-        for (i, row) in rows.iter().enumerate() {
-            let row = row.as_ref();
-            if row.len() != n {
-                return Err(GraphError::NotSquare {
-                    row: i,
-                    len: row.len(),
-                    rows: n,
-                });
-            }
+        Self::from_square(rows, |i, row, kept| {
             let mut in_degree = 0.0;
             for (j, &value) in row.iter().enumerate() {
                 if i == j {
@@ -279,6 +259,28 @@ impl Digraph {
                     in_degree,
                 });
             }
+            Ok(())
+        })
+    }
+
+    /// A graph from an n×n matrix read row by row: `row(i, row, kept)`
+    /// checks row i and pushes its `(i, j, a_ij)` edges, in column order.
+    fn from_square<R: AsRef<[f64]>>(
+        rows: &[R],
+        mut row: impl FnMut(usize, &[f64], &mut Vec<(usize, usize, f64)>) -> Result<(), GraphError>,
+    ) -> Result<Self, GraphError> {
+        let n = rows.len();
+        let mut kept = Vec::new();
+        for (i, r) in rows.iter().enumerate() {
+            let r = r.as_ref();
+            if r.len() != n {
+                return Err(GraphError::NotSquare {
+                    row: i,
+                    len: r.len(),
+                    rows: n,
+                });
+            }
+            row(i, r, &mut kept)?;
         }
         Ok(Self::build(n, kept))
     }

@@ -652,33 +652,14 @@ mod tests {
                 .map(|i| (rng.random_range(0..i), i))
                 .chain([(0, n - 1), (n - 1, 0)])
                 .collect();
-            let all = run(
-                &mut MetricsAccumulator::new(
-                    settings(PairMode::All, vec![]),
-                    team.clone(),
-                    Some(n - 1),
-                    n,
-                ),
-                &snaps,
-            );
-            let leader = run(
-                &mut MetricsAccumulator::new(
-                    settings(PairMode::Leader, vec![]),
-                    team.clone(),
-                    Some(n - 1),
-                    n,
-                ),
-                &snaps,
-            );
-            let by_edges = run(
-                &mut MetricsAccumulator::new(
-                    settings(PairMode::Edges, edges.clone()),
-                    team.clone(),
-                    Some(n - 1),
-                    n,
-                ),
-                &snaps,
-            );
+            let by_mode = |mode, edges: Vec<(usize, usize)>| {
+                let mut acc =
+                    MetricsAccumulator::new(settings(mode, edges), team.clone(), Some(n - 1), n);
+                run(&mut acc, &snaps)
+            };
+            let all = by_mode(PairMode::All, vec![]);
+            let leader = by_mode(PairMode::Leader, vec![]);
+            let by_edges = by_mode(PairMode::Edges, edges.clone());
             // The O(N) spread and consensus time equal the all-pairs ones, bit for bit.
             for m in [&leader, &by_edges] {
                 assert_eq!(m.consensus, all.consensus, "case {case}");

@@ -156,18 +156,9 @@ impl Parallel {
     /// Every agent's control update and rotor model at time t from the
     /// snapshot; the demands go to the slots.
     pub(super) fn control(&mut self, agents: &mut [AgentRt], team: TeamInputs<'_>, t: f64) {
-        let chunk = self.chunk;
-        let slots = &mut self.slots;
-        self.pool.install(|| {
-            agents
-                .par_chunks_mut(chunk)
-                .zip(slots.par_chunks_mut(chunk))
-                .enumerate()
-                .for_each(|(c, (agents, slots))| {
-                    for (k, (a, slot)) in agents.iter_mut().zip(slots).enumerate() {
-                        slot.demand = control_agent(a, &team.view(c * chunk + k), t);
-                    }
-                });
+        self.each_agent(agents, |i, a, slot| {
+            slot.demand = control_agent(a, &team.view(i), t);
+            None
         });
     }
 
@@ -181,23 +172,9 @@ impl Parallel {
         ids: &[String],
         t: f64,
     ) -> Option<Failure> {
-        let chunk = self.chunk;
-        let slots = &mut self.slots;
-        let first = self.pool.install(|| {
-            agents
-                .par_chunks_mut(chunk)
-                .zip(slots.par_chunks_mut(chunk))
-                .enumerate()
-                .map(|(c, (agents, slots))| {
-                    let mut first = None;
-                    for (k, (a, slot)) in agents.iter_mut().zip(slots).enumerate() {
-                        let i = c * chunk + k;
-                        slot.demand = control_agent(a, &team.view(i), t);
-                        first = first.or(integrate_one(a, slot, i, sc, t));
-                    }
-                    first
-                })
-                .reduce(|| None, first_failure)
+        let first = self.each_agent(agents, |i, a, slot| {
+            slot.demand = control_agent(a, &team.view(i), t);
+            integrate_one(a, slot, i, sc, t)
         });
         self.after_failure(agents, ids, first)
     }
@@ -217,9 +194,20 @@ impl Parallel {
         ids: &[String],
         t: f64,
     ) -> Option<Failure> {
+        let first = self.each_agent(agents, |i, a, slot| integrate_one(a, slot, i, sc, t));
+        self.after_failure(agents, ids, first)
+    }
+
+    /// Runs `f(i, agent i, its slot)` for every agent, in parallel chunks;
+    /// the lowest-index failure `f` reports.
+    fn each_agent(
+        &mut self,
+        agents: &mut [AgentRt],
+        f: impl Fn(usize, &mut AgentRt, &mut Slot) -> Option<(usize, Failure)> + Sync,
+    ) -> Option<(usize, Failure)> {
         let chunk = self.chunk;
         let slots = &mut self.slots;
-        let first = self.pool.install(|| {
+        self.pool.install(|| {
             agents
                 .par_chunks_mut(chunk)
                 .zip(slots.par_chunks_mut(chunk))
@@ -227,13 +215,12 @@ impl Parallel {
                 .map(|(c, (agents, slots))| {
                     let mut first = None;
                     for (k, (a, slot)) in agents.iter_mut().zip(slots).enumerate() {
-                        first = first.or(integrate_one(a, slot, c * chunk + k, sc, t));
+                        first = first.or(f(c * chunk + k, a, slot));
                     }
                     first
                 })
                 .reduce(|| None, first_failure)
-        });
-        self.after_failure(agents, ids, first)
+        })
     }
 
     /// After a parallel integration whose lowest failing agent is `first`:
