@@ -43,6 +43,10 @@ pub enum Command {
         /// bit-identical on any number; teams under 64 agents run on one.
         #[arg(long)]
         threads: Option<usize>,
+        /// Seed of the run's random streams (network, sensors, turbulence),
+        /// instead of the file's `[sim] seed`.
+        #[arg(long)]
+        seed: Option<u64>,
         /// No progress bar and no closing line (errors are still printed).
         #[arg(long)]
         quiet: bool,

@@ -20,6 +20,17 @@ impl Stream {
         Self(rng)
     }
 
+    /// The stream of the run seeded with `seed` for `purpose` (a fixed
+    /// tag: `"turbulence"`, `"latency"`, …) and `key` (what it belongs to:
+    /// an agent's id, an edge `"from->to"`). The stream number is the
+    /// 64-bit FNV-1a hash of `purpose`, a NUL byte and `key`: it depends on
+    /// the names only, so a stream does not shift when an unrelated agent
+    /// or edge is added, and it does not depend on the thread count or on
+    /// the order streams are made in.
+    pub fn keyed(seed: u64, purpose: &str, key: &str) -> Self {
+        Self::new(seed, stream_key(purpose, key))
+    }
+
     /// Uniform in `[0, 1)`, 53 random bits.
     pub fn uniform(&mut self) -> f64 {
         (self.0.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
@@ -48,5 +59,44 @@ impl Stream {
             let j = self.index(i + 1);
             items.swap(i, j);
         }
+    }
+}
+
+/// The stream number of [`Stream::keyed`]: FNV-1a (64-bit) over
+/// `purpose`, a NUL byte, `key`.
+pub fn stream_key(purpose: &str, key: &str) -> u64 {
+    fnv1a(purpose.bytes().chain(std::iter::once(0)).chain(key.bytes()))
+}
+
+/// The 64-bit FNV-1a hash of `bytes`.
+fn fnv1a(bytes: impl IntoIterator<Item = u8>) -> u64 {
+    const OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+    const PRIME: u64 = 0x0000_0100_0000_01b3;
+    bytes
+        .into_iter()
+        .fold(OFFSET, |h, b| (h ^ u64::from(b)).wrapping_mul(PRIME))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keyed_streams_depend_on_names_only() {
+        // The published FNV-1a 64-bit test vectors.
+        assert_eq!(fnv1a(*b""), 0xcbf2_9ce4_8422_2325);
+        assert_eq!(fnv1a(*b"a"), 0xaf63_dc4c_8601_ec8c);
+        assert_eq!(fnv1a(*b"foobar"), 0x85944171f73967e8);
+        assert_ne!(stream_key("latency", "F1"), stream_key("latency", "F2"));
+        assert_ne!(stream_key("latency", "F1"), stream_key("loss", "F1"));
+        // The separator: ("ab", "c") and ("a", "bc") are different streams.
+        assert_ne!(stream_key("ab", "c"), stream_key("a", "bc"));
+        let draw = |seed, p, k| {
+            let mut s = Stream::keyed(seed, p, k);
+            [s.uniform(), s.uniform(), s.uniform()]
+        };
+        assert_eq!(draw(7, "turbulence", "F3"), draw(7, "turbulence", "F3"));
+        assert_ne!(draw(7, "turbulence", "F3"), draw(8, "turbulence", "F3"));
+        assert_ne!(draw(7, "turbulence", "F3"), draw(7, "turbulence", "F4"));
     }
 }

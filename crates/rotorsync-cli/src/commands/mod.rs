@@ -24,6 +24,7 @@ pub fn dispatch(cli: Cli) -> CliResult {
             trace_every,
             trace_format,
             threads,
+            seed,
             quiet,
             plots,
             plot_times,
@@ -38,6 +39,7 @@ pub fn dispatch(cli: Cli) -> CliResult {
                 format: trace_format,
             }),
             threads,
+            seed,
             &run::ViewArgs {
                 quiet,
                 plots: plots.then_some(crate::output::swarm_plot::PlotOptions {

@@ -56,12 +56,14 @@ impl TraceArgs {
 /// Runs one scenario on `threads` threads (all cores if `None`), streaming
 /// its trace to `out/trace.csv` (or `trace.parquet`), and writes the summary (and the figures
 /// of `view.plots` under `out/plots/`). A progress bar is shown on stderr
-/// when it is a terminal, unless `view.quiet`.
+/// when it is a terminal, unless `view.quiet`. `seed` replaces the file's
+/// `[sim] seed`.
 pub fn run(
     path: &Path,
     out: &Path,
     trace: Option<TraceArgs>,
     threads: Option<usize>,
+    seed: Option<u64>,
     view: &ViewArgs,
 ) -> CliResult {
     let threads = match threads {
@@ -69,7 +71,11 @@ pub fn run(
         Some(n) => n,
         None => std::thread::available_parallelism().map_or(1, |n| n.get()),
     };
-    let sc = Arc::new(load_scenario(path)?);
+    let mut sc = load_scenario(path)?;
+    if let Some(seed) = seed {
+        sc.sim.seed = seed;
+    }
+    let sc = Arc::new(sc);
     let selection = trace.as_ref().map(|t| t.selection(&sc)).transpose()?;
     let mut recorder = view
         .plots

@@ -67,6 +67,9 @@ pub struct SimSection {
     /// Divergence bounds.
     #[serde(default)]
     pub bounds: BoundsSection,
+    /// Seed of the run's random streams (network, sensors, turbulence;
+    /// default 0). Generated layouts and graphs keep their own `seed`.
+    pub seed: Option<u64>,
 }
 
 impl SimSection {

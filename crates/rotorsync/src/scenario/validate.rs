@@ -35,6 +35,10 @@ pub struct SimSettings {
     pub dopri: Dopri5Settings,
     /// Divergence bounds.
     pub bounds: Bounds,
+    /// Seed of the run's random streams (`[sim] seed`, default 0): every
+    /// random quantity of a run is drawn from [`crate::rng::Stream::keyed`]
+    /// on this seed.
+    pub seed: u64,
 }
 
 /// Divergence bounds.
@@ -265,6 +269,7 @@ fn sim_settings(s: &schema::SimSection) -> Result<SimSettings, ScenarioError> {
         integrator: s.integrator,
         dopri: dopri_settings(s)?,
         bounds: bounds(&s.bounds)?,
+        seed: s.seed.unwrap_or(0),
     })
 }
 
