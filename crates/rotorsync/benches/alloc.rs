@@ -11,12 +11,8 @@
 //! CARGO_TARGET_DIR=/work/target-perf cargo bench -p rotorsync --bench alloc
 //! ```
 //!
-//! The parallel path too: an 80-agent swarm stepped on a pool of two
-//! threads, from inside the pool (as `rotorsync run` does) and from outside
-//! it (each phase of a step handed over to the pool). The pool is shared by
-//! the runs and warmed up by one uncounted run: its threads' one-off
-//! start-up allocations (thread-locals, first steals) happen while they
-//! start, not per step.
+//! The parallel path too: an 80-agent swarm stepped on two threads (the
+//! simulation's crew, started by `set_threads` before the count).
 //!
 //! A plain `harness = false` program: it prints the counts and exits with an
 //! error when a run allocates per step.
@@ -25,7 +21,6 @@ use rotorsync::sim::{TraceError, TraceRow, TraceSelection, TraceSink};
 use rotorsync::{Scenario, Simulation};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::fmt::Write as _;
-use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 #[path = "../tests/common/swarm.rs"]
@@ -88,35 +83,24 @@ impl TraceSink for Discard {
 enum Threads {
     /// The sequential loop.
     One,
-    /// Two threads, `run()` from inside the simulation's pool.
-    TwoInside,
-    /// Two threads, `run()` from this thread.
-    TwoOutside,
+    /// Two threads.
+    Two,
 }
 
-/// Allocations (count, bytes) made by `run()` alone, and the steps run
-/// (`pool`: the two-thread pool of the parallel cases).
-fn count_run(
-    sc: &Scenario,
-    record: bool,
-    threads: Threads,
-    pool: &Arc<rayon::ThreadPool>,
-) -> (usize, usize, usize) {
+/// Allocations (count, bytes) made by `run()` alone, and the steps run.
+fn count_run(sc: &Scenario, record: bool, threads: Threads) -> (usize, usize, usize) {
     let sink = record.then(|| Discard {
         selection: TraceSelection::default(),
         line: String::new(),
         rows: 0,
     });
     let mut sim = Simulation::with_sink(sc.clone(), sink).expect("simulation builds");
-    if threads != Threads::One {
-        sim.set_thread_pool(Arc::clone(pool));
+    if threads == Threads::Two {
+        sim.set_threads(2).expect("two threads");
         assert_eq!(sim.threads(), 2, "the parallel path");
     }
     let (a0, b0) = (ALLOCS.load(Ordering::SeqCst), BYTES.load(Ordering::SeqCst));
-    let out = match threads {
-        Threads::TwoInside => pool.install(|| sim.run()),
-        _ => sim.run(),
-    };
+    let out = sim.run();
     let (a1, b1) = (ALLOCS.load(Ordering::SeqCst), BYTES.load(Ordering::SeqCst));
     assert!(out.failure.is_none(), "{:?}", out.failure);
     if record {
@@ -175,38 +159,21 @@ fn main() {
     .toml();
     let mut runs: Vec<(&str, &str, Threads)> =
         cases.iter().map(|&(n, t)| (n, t, Threads::One)).collect();
-    let pool = Arc::new(
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .build()
-            .unwrap(),
-    );
-    let warm = Scenario::from_toml_str(&with_t_final(&swarm, 1.0), "warm").unwrap();
-    count_run(&warm, true, Threads::TwoInside, &pool);
-    runs.push(("swarm_80 x2", &swarm, Threads::TwoInside));
-    runs.push(("swarm_80 x2o", &swarm, Threads::TwoOutside));
+    runs.push(("swarm_80 x2", &swarm, Threads::Two));
     let mut bad = Vec::new();
     for (name, text, threads) in runs {
         for record in [false, true] {
             let short = Scenario::from_toml_str(&with_t_final(text, 2.0), name).unwrap();
             let long = Scenario::from_toml_str(&with_t_final(text, 4.0), name).unwrap();
-            let (n1, b1, s1) = count_run(&short, record, threads, &pool);
-            let (n2, b2, s2) = count_run(&long, record, threads, &pool);
-            // Outside the pool, each hand-over queues a job on rayon's
-            // injector, which takes a new block every 63 jobs: reported,
-            // not required (`rotorsync run` steps from inside the pool).
-            let required = threads != Threads::TwoOutside;
+            let (n1, b1, s1) = count_run(&short, record, threads);
+            let (n2, b2, s2) = count_run(&long, record, threads);
             let ok = n1 == n2;
             println!(
                 "{name:12} record={record:5}: {s1:5} steps -> {n1} allocs ({b1} B), \
                  {s2:5} steps -> {n2} allocs ({b2} B) {}",
-                match (ok, required) {
-                    (true, _) => "ok",
-                    (false, true) => "ALLOCATES PER STEP",
-                    (false, false) => "(allocates per step: from outside the pool, not required)",
-                }
+                if ok { "ok" } else { "ALLOCATES PER STEP" }
             );
-            if !ok && required {
+            if !ok {
                 bad.push(format!("{name} (record={record})"));
             }
         }

@@ -183,7 +183,7 @@ fn solo_toml(n: usize, t_final: f64) -> String {
     s
 }
 
-/// `run()` alone on `threads` threads, from inside the pool (benchmark `group/name_t{threads}`).
+/// `run()` alone on `threads` threads (benchmark `group/name_t{threads}`).
 fn bench_par(c: &mut Criterion, group: &str, name: &str, sc: &Scenario, threads: usize) {
     let sc = std::sync::Arc::new(sc.clone());
     let build = || {
@@ -192,10 +192,7 @@ fn bench_par(c: &mut Criterion, group: &str, name: &str, sc: &Scenario, threads:
         sim
     };
     let mut sim = build();
-    let out = match sim.thread_pool().cloned() {
-        Some(p) => p.install(|| sim.run()),
-        None => sim.run(),
-    };
+    let out = sim.run();
     assert!(out.failure.is_none(), "{name}: {:?}", out.failure);
     let mut g = c.benchmark_group(group);
     g.throughput(Throughput::Elements(
@@ -204,10 +201,7 @@ fn bench_par(c: &mut Criterion, group: &str, name: &str, sc: &Scenario, threads:
     g.bench_function(format!("{name}_t{threads}"), |b| {
         b.iter_batched(
             build,
-            |mut sim| match sim.thread_pool().cloned() {
-                Some(p) => p.install(|| black_box(sim.run().steps)),
-                None => black_box(sim.run().steps),
-            },
+            |mut sim| black_box(sim.run().steps),
             BatchSize::PerIteration,
         )
     });

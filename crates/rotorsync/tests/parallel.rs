@@ -1,8 +1,9 @@
 //! Issue 10, item 5: multi-core stepping. A 200-agent swarm (leader and
 //! followers on a random sparse graph) stepped on one thread and on two
-//! gives bit-identical traces, metrics and final states, on both integrators
-//! and whether the caller steps from inside the pool or from outside it (or
-//! in chunks from inside it, reading states between chunks); a
+//! gives bit-identical traces, metrics and final states, on both integrators,
+//! whether the caller runs it through or steps it in chunks (reading states
+//! between chunks, pausing long enough for the crew to fall asleep), and
+//! with more threads than cores (simulations side by side); a
 //! divergence on the parallel path reports the same time, agent and state
 //! (the lowest-index failing agent) and leaves the same trace and states as
 //! one thread does.
@@ -22,15 +23,14 @@ fn scenario(sw: &Swarm) -> Scenario {
 /// How the run is driven.
 #[derive(Clone, Copy, Debug)]
 enum Drive {
-    /// `set_threads(n)`, then `run()` from this thread (each phase handed
-    /// over to the pool).
+    /// `set_threads(n)`, then `run()`.
     Threads(usize),
-    /// `set_threads(n)`, then `run()` from inside the simulation's pool.
-    InsidePool(usize),
-    /// `set_threads(n)`, then, from inside the pool, `step()` in chunks of
-    /// `chunk` steps with the states and formation offsets read between
-    /// chunks (as `rotorsync run` does for its progress bar and plots).
-    InsidePoolChunked(usize, usize),
+    /// `set_threads(n)`, then `step()` in chunks of `chunk` steps with the
+    /// states and formation offsets read between chunks (as `rotorsync
+    /// run` does for its progress bar and plots), and every fifth chunk a
+    /// pause longer than the crew stays awake (its threads park and must
+    /// be woken).
+    Chunked(usize, usize),
 }
 
 struct Run {
@@ -47,34 +47,31 @@ fn run(sc: &Scenario, drive: Drive) -> Run {
             sim.set_threads(n).expect("threads");
             sim.run()
         }
-        Drive::InsidePool(n) => {
+        Drive::Chunked(n, chunk) => {
             sim.set_threads(n).expect("threads");
-            let pool = sim.thread_pool().cloned().expect("a pool");
-            pool.install(|| sim.run())
-        }
-        Drive::InsidePoolChunked(n, chunk) => {
-            sim.set_threads(n).expect("threads");
-            let pool = sim.thread_pool().cloned().expect("a pool");
-            pool.install(|| {
-                let mut seen = 0.0;
-                loop {
-                    let going = loop {
-                        if !sim.step() {
-                            break false;
-                        }
-                        if sim.steps_done().is_multiple_of(chunk) {
-                            break true;
-                        }
-                    };
-                    let rho: f64 = sim.formation_offsets().map(|r| r[0]).sum();
-                    seen += sim.states().map(|s| s[0]).sum::<f64>() + rho;
-                    if !going {
-                        break;
+            let mut seen = 0.0;
+            let mut chunks = 0;
+            loop {
+                let going = loop {
+                    if !sim.step() {
+                        break false;
                     }
+                    if sim.steps_done().is_multiple_of(chunk) {
+                        break true;
+                    }
+                };
+                let rho: f64 = sim.formation_offsets().map(|r| r[0]).sum();
+                seen += sim.states().map(|s| s[0]).sum::<f64>() + rho;
+                chunks += 1;
+                if chunks % 5 == 0 {
+                    std::thread::sleep(rotorsync::sim::crew::SPIN_TIME * 3);
                 }
-                assert!(seen.is_finite());
-                sim.outcome()
-            })
+                if !going {
+                    break;
+                }
+            }
+            assert!(seen.is_finite());
+            sim.outcome()
         }
     };
     Run::of(outcome, sim)
@@ -151,12 +148,7 @@ fn two_threads_step_a_200_agent_swarm_bit_identically() {
     assert!(one.outcome.failure.is_none(), "{:?}", one.outcome.failure);
     assert_eq!(one.threads, 1);
     assert_eq!(one.trace.rows(), 301);
-    for drive in [
-        Drive::Threads(2),
-        Drive::InsidePool(2),
-        Drive::Threads(3),
-        Drive::InsidePoolChunked(2, 7),
-    ] {
+    for drive in [Drive::Threads(2), Drive::Threads(3), Drive::Chunked(2, 7)] {
         let par = run(&sc, drive);
         assert!(par.threads > 1, "{drive:?}: the parallel path did not run");
         assert_identical(&one, &par, &format!("{drive:?}"));
@@ -176,7 +168,7 @@ fn two_threads_match_one_on_dopri5() {
     });
     let one = run(&sc, Drive::Threads(1));
     assert!(one.outcome.failure.is_none(), "{:?}", one.outcome.failure);
-    let two = run(&sc, Drive::InsidePool(2));
+    let two = run(&sc, Drive::Threads(2));
     assert_eq!(two.threads, 2);
     assert_identical(&one, &two, "dopri5");
 }
@@ -207,11 +199,7 @@ fn a_divergence_on_two_threads_reports_the_lowest_failing_agent_as_one_thread_do
     // the failing step, the others not (the sequential loop's semantics).
     let last = one.trace.rows() - 1;
     assert!(one.trace.row(last)[0] > one.trace.row(last - 1)[0]);
-    for drive in [
-        Drive::Threads(2),
-        Drive::InsidePool(2),
-        Drive::InsidePoolChunked(2, 3),
-    ] {
+    for drive in [Drive::Threads(2), Drive::Chunked(2, 3)] {
         let two = run(&sc, drive);
         assert_eq!(two.threads, 2);
         assert_identical(&one, &two, &format!("divergence, {drive:?}"));
@@ -238,51 +226,47 @@ fn small_teams_stay_on_the_sequential_loop() {
     let mut sim = Simulation::new(sc.clone()).unwrap();
     sim.set_threads(2).unwrap();
     assert_eq!(sim.threads(), 1);
-    assert!(sim.thread_pool().is_none());
-    // A pool of one thread: sequential too.
+    // One thread asked for: sequential too.
     let sc = scenario(&Swarm {
         t_final: 0.05,
         ..Swarm::default()
     });
     let mut sim = Simulation::new(sc).unwrap();
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
-        .build()
-        .unwrap();
-    sim.set_thread_pool(std::sync::Arc::new(pool));
+    sim.set_threads(2).unwrap();
+    assert_eq!(sim.threads(), 2);
+    sim.set_threads(1).unwrap();
     assert_eq!(sim.threads(), 1);
     assert!(sim.set_threads(0).is_err());
 }
 
 #[test]
-fn a_shared_pool_steps_several_simulations_with_nested_parallelism() {
-    // Two simulations evaluated in parallel on one pool, each stepping its
-    // agents on the same pool (nested: no extra threads).
+fn simulations_side_by_side_with_more_threads_than_cores_match_one_thread() {
+    // Three simulations stepped at once, each on three threads: more
+    // threads than cores, so a crew's worker is often not running when a
+    // phase starts (the caller then takes its chunks) or is held up in one.
     let sc = scenario(&Swarm {
         t_final: 0.1,
         ..Swarm::default()
     });
     let one = run(&sc, Drive::Threads(1));
-    let pool = std::sync::Arc::new(
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .build()
-            .unwrap(),
-    );
-    let runs: Vec<Run> = pool.install(|| {
-        use rayon::prelude::*;
-        (0..2)
-            .into_par_iter()
-            .map(|_| {
-                let mut sim = Simulation::with_sink(sc.clone(), Trace::new()).unwrap();
-                sim.set_thread_pool(pool.clone());
-                let outcome = sim.run();
-                Run::of(outcome, sim)
+    let runs: Vec<Run> = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..3)
+            .map(|k| {
+                let sc = &sc;
+                s.spawn(move || {
+                    let drive = if k == 0 {
+                        Drive::Chunked(3, 5)
+                    } else {
+                        Drive::Threads(3)
+                    };
+                    run(sc, drive)
+                })
             })
-            .collect()
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
     });
     for r in &runs {
-        assert_eq!(r.threads, 2);
-        assert_identical(&one, r, "nested on a shared pool");
+        assert_eq!(r.threads, 3);
+        assert_identical(&one, r, "side by side, oversubscribed");
     }
 }

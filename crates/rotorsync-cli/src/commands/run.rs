@@ -100,12 +100,7 @@ pub fn run(
     sim.set_threads(threads)
         .map_err(|e| CliError::Other(format!("--threads: {e}")))?;
     let mut progress = Progress::new(!view.quiet && std::io::stderr().is_terminal(), &sim);
-    // Stepped from inside its pool: each phase of a step is a fork-join on
-    // the pool's threads, without a hand-over from this thread.
-    let res = match sim.thread_pool().cloned() {
-        Some(pool) => pool.install(|| stepped_run(&mut sim, &mut progress, recorder.as_mut())),
-        None => stepped_run(&mut sim, &mut progress, recorder.as_mut()),
-    };
+    let res = stepped_run(&mut sim, &mut progress, recorder.as_mut());
     progress.finish();
     if let Some(e) = &res.outcome.trace_error {
         return Err(CliError::Other(format!("{}: {e}", trace_path.display())));

@@ -27,7 +27,6 @@ pub use key::MetricKey;
 pub use separation::SeparationMetric;
 
 use crate::channel::{Channel, PerChannel};
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// Which pairs of team agents the pair integrals (and the OPI) are taken
@@ -281,6 +280,8 @@ pub struct MetricsAccumulator {
     prev: Vec<[f64; 4]>,
     /// κ − ρ per agent at this sample (not kept in `PairMode::All`).
     cur: Vec<[f64; 4]>,
+    /// Per agent: a member of `team`.
+    in_team: Vec<bool>,
     separation: separation::Separation,
     prev_t: f64,
     started: bool,
@@ -290,7 +291,10 @@ pub struct MetricsAccumulator {
     final_spread: [f64; 4],
     reference: Option<usize>,
     form_sq: f64,
-    form_max: f64,
+    /// Largest squared formation distance (its root is the largest
+    /// distance: the root is monotonic, so the largest root is the root of
+    /// the largest, bit for bit).
+    form_max_sq: f64,
     form_n: usize,
     demand: Vec<DemandMetrics>,
     infeasible: Vec<usize>,
@@ -316,8 +320,13 @@ impl MetricsAccumulator {
             n_agents
         };
         let separation = separation::Separation::new(n_agents, settings.separation_radius);
+        let mut in_team = vec![false; n_agents];
+        for &a in &team {
+            in_team[a] = true;
+        }
         MetricsAccumulator {
             settings,
+            in_team,
             team,
             pairs,
             ints: vec![[ErrorIntegrals::default(); 4]; np],
@@ -332,7 +341,7 @@ impl MetricsAccumulator {
             final_spread: [0.0; 4],
             reference,
             form_sq: 0.0,
-            form_max: 0.0,
+            form_max_sq: 0.0,
             form_n: 0,
             demand: vec![
                 DemandMetrics {
@@ -354,31 +363,7 @@ impl MetricsAccumulator {
     #[inline]
     #[allow(clippy::needless_range_loop)] // per-channel arrays indexed in parallel
     pub fn sample(&mut self, t: f64, team: &[crate::control::ChannelSample]) {
-        self.sample_on(t, team, None);
-    }
-
-    /// [`MetricsAccumulator::sample`], the per-agent and per-pair parts
-    /// (κ − ρ of each agent, each pair's integrals, each agent's formation
-    /// distance) on `pool` in chunks of at least `chunk` when given. Every
-    /// value is computed by the same expression as on one thread and the
-    /// sums and extremes are taken on the calling thread in the same order:
-    /// the result is the same bit for bit.
-    #[inline]
-    #[allow(clippy::needless_range_loop)] // per-channel arrays indexed in parallel
-    pub fn sample_on(
-        &mut self,
-        t: f64,
-        team: &[crate::control::ChannelSample],
-        pool: Option<(&rayon::ThreadPool, usize)>,
-    ) {
-        let (dt, prev_t, started) = (t - self.prev_t, self.prev_t, self.started);
-        // One pair's trapezoid step from its previous errors `prev` to `e`.
-        #[inline(always)]
-        fn step(ints: &mut ErrorIntegrals, ep: f64, e: f64, dt: f64, prev_t: f64, t: f64) {
-            ints.iae += 0.5 * dt * (ep.abs() + e.abs());
-            ints.itae += 0.5 * dt * (prev_t * ep.abs() + t * e.abs());
-            ints.ise += 0.5 * dt * (ep * ep + e * e);
-        }
+        let time = self.pair_time(t);
         let spread = if self.settings.pairs == PairMode::All {
             let pairs = self
                 .pairs
@@ -393,68 +378,89 @@ impl MetricsAccumulator {
                 for c in 0..4 {
                     let e = (sa.q[c] - sa.rho[c]) - (sb.q[c] - sb.rho[c]);
                     spread[c] = spread[c].max(e.abs());
-                    if started {
-                        step(&mut ints[c], prev[c], e, dt, prev_t, t);
+                    if time.started {
+                        pair_step(&mut ints[c], prev[c], e, time);
                     }
                     prev[c] = e;
                 }
             }
             spread
         } else {
-            #[inline(always)]
-            fn pair(
-                (a, b): (usize, usize),
-                ints: &mut [ErrorIntegrals; 4],
-                prev: &mut [f64; 4],
-                cur: &[[f64; 4]],
-                (started, dt, prev_t, t): (bool, f64, f64, f64),
-            ) {
-                let (da, db) = (&cur[a], &cur[b]);
-                for c in 0..4 {
-                    let e = da[c] - db[c];
-                    if started {
-                        step(&mut ints[c], prev[c], e, dt, prev_t, t);
-                    }
-                    prev[c] = e;
-                }
+            for &a in &self.team {
+                self.cur[a] = kappa_minus_rho(&team[a]);
             }
-            let time = (started, dt, prev_t, t);
-            match pool {
-                Some((pool, chunk)) => pool.install(|| {
-                    // κ − ρ of every agent (of the team or not: the pairs
-                    // read team agents only, the others are never read).
-                    self.cur
-                        .par_iter_mut()
-                        .zip(team.par_iter())
-                        .with_min_len(chunk)
-                        .for_each(|(d, s)| *d = std::array::from_fn(|c| s.q[c] - s.rho[c]));
-                    let cur = &self.cur;
-                    self.pairs
-                        .par_iter()
-                        .zip(self.ints.par_iter_mut())
-                        .zip(self.prev.par_iter_mut())
-                        .with_min_len(chunk)
-                        .for_each(|((&ab, ints), prev)| pair(ab, ints, prev, cur, time));
-                }),
-                None => {
-                    for &a in &self.team {
-                        let s = &team[a];
-                        self.cur[a] = std::array::from_fn(|c| s.q[c] - s.rho[c]);
-                    }
-                    let pairs = self
-                        .pairs
-                        .iter()
-                        .zip(self.ints.iter_mut())
-                        .zip(self.prev.iter_mut());
-                    for ((&ab, ints), prev) in pairs {
-                        pair(ab, ints, prev, &self.cur, time);
-                    }
-                }
+            let pairs = self
+                .pairs
+                .iter()
+                .zip(self.ints.iter_mut())
+                .zip(self.prev.iter_mut());
+            for ((&ab, ints), prev) in pairs {
+                pair_errors(ab, ints, prev, &self.cur, time);
             }
             team_spread(self.team.iter().map(|&a| &self.cur[a]))
         };
         self.separation
             .check(t, |i| [team[i].q[0], team[i].q[1], team[i].q[2]]);
+        let form = self
+            .reference
+            .map(|r| move |f: usize| formation_d2(&team[f], &team[r]));
+        self.finish_sample(t, spread, form);
+    }
+
+    /// The time step of the pair integrals for a sample at `t`.
+    fn pair_time(&self, t: f64) -> PairTime {
+        PairTime {
+            started: self.started,
+            dt: t - self.prev_t,
+            prev_t: self.prev_t,
+            t,
+        }
+    }
+
+    /// Whether [`MetricsAccumulator::split`] applies: pairs other than
+    /// `"all"` (whose pair loop gives the spread, on one thread).
+    pub(crate) fn splits(&self) -> bool {
+        self.settings.pairs != PairMode::All
+    }
+
+    /// The parts of a sample at `t` that can be computed agent by agent and
+    /// pair by pair, on several threads ([`Split`]); then
+    /// [`MetricsAccumulator::finish_sample`] on one. Only where
+    /// [`MetricsAccumulator::splits`].
+    pub(crate) fn split(&mut self, t: f64) -> Split<'_> {
+        let time = self.pair_time(t);
+        let formation = self.reference.filter(|_| t >= self.settings.settle_time);
+        Split {
+            cur: &mut self.cur,
+            pairs: &self.pairs,
+            ints: &mut self.ints,
+            prev: &mut self.prev,
+            demand: &mut self.demand,
+            infeasible: &mut self.infeasible,
+            separation: &mut self.separation,
+            time,
+            formation,
+        }
+    }
+
+    /// Where a split sample's κ − ρ per agent goes, and which agents are
+    /// team members (their extremes give the spread).
+    pub(crate) fn cur_parts(&mut self) -> (&mut [[f64; 4]], &[bool]) {
+        (&mut self.cur, &self.in_team)
+    }
+
+    /// The rest of a sample at `t` once the per-agent and per-pair parts
+    /// are done: the spread per channel, the consensus bookkeeping and the
+    /// formation error (`form(f)`: agent f's squared distance to its slot
+    /// relative to the reference, [`formation_d2`]; summed here in team
+    /// order, so the sum does not depend on who computed the terms).
+    #[allow(clippy::needless_range_loop)] // per-channel arrays indexed in parallel
+    pub(crate) fn finish_sample(
+        &mut self,
+        t: f64,
+        spread: [f64; 4],
+        form: Option<impl Fn(usize) -> f64>,
+    ) {
         if !self.started {
             self.spread0 = spread;
             for c in 0..4 {
@@ -469,22 +475,16 @@ impl MetricsAccumulator {
             }
         }
         self.final_spread = spread;
-        if let Some(r) = self.reference
+        if let (Some(r), Some(form)) = (self.reference, form)
             && t >= self.settings.settle_time
         {
-            let sr = &team[r];
             for &f in &self.team {
                 if f == r {
                     continue;
                 }
-                let sf = &team[f];
-                let mut d2 = 0.0;
-                for c in 0..3 {
-                    let e = (sf.q[c] - sr.q[c]) - (sf.rho[c] - sr.rho[c]);
-                    d2 += e * e;
-                }
+                let d2 = form(f);
                 self.form_sq += d2;
-                self.form_max = self.form_max.max(d2.sqrt());
+                self.form_max_sq = self.form_max_sq.max(d2);
                 self.form_n += 1;
             }
         }
@@ -509,17 +509,6 @@ impl MetricsAccumulator {
             omega_sq,
             feasible,
         );
-    }
-
-    /// Every agent's demand slot and infeasible count, to record demands
-    /// agent by agent from several threads ([`record_demand`]; each agent's
-    /// slot is its own, so the order does not matter).
-    pub fn demand_slots(
-        &mut self,
-    ) -> impl IndexedParallelIterator<Item = (&mut DemandMetrics, &mut usize)> {
-        self.demand
-            .par_iter_mut()
-            .zip(self.infeasible.par_iter_mut())
     }
 
     #[allow(clippy::needless_range_loop)] // per-channel arrays indexed in parallel
@@ -567,7 +556,7 @@ impl MetricsAccumulator {
         };
         let formation = (self.form_n > 0).then(|| FormationMetric {
             settle_time: self.settings.settle_time,
-            max_error: self.form_max,
+            max_error: self.form_max_sq.sqrt(),
             rms_error: (self.form_sq / self.form_n as f64).sqrt(),
         });
         let demands = ids
@@ -603,18 +592,137 @@ impl MetricsAccumulator {
 /// skips NaN agents and gives +0 without a positive difference (fewer than
 /// two agents, all equal, ∞ − ∞).
 pub fn team_spread<'a>(d: impl Iterator<Item = &'a [f64; 4]>) -> [f64; 4] {
-    let mut hi = [f64::NEG_INFINITY; 4];
-    let mut lo = [f64::INFINITY; 4];
+    let mut x = Extremes::default();
     for v in d {
-        for c in 0..4 {
-            hi[c] = hi[c].max(v[c]);
-            lo[c] = lo[c].min(v[c]);
+        x.add(v);
+    }
+    x.spread()
+}
+
+/// The time step of a sample's pair integrals: whether a previous sample
+/// exists, its time `prev_t`, this one's `t`, `dt = t − prev_t`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct PairTime {
+    pub started: bool,
+    pub dt: f64,
+    pub prev_t: f64,
+    pub t: f64,
+}
+
+/// One pair channel's trapezoid step of |e|, t·|e| and e² from the previous
+/// error `ep` to `e`.
+#[inline(always)]
+fn pair_step(ints: &mut ErrorIntegrals, ep: f64, e: f64, time: PairTime) {
+    let PairTime { dt, prev_t, t, .. } = time;
+    ints.iae += 0.5 * dt * (ep.abs() + e.abs());
+    ints.itae += 0.5 * dt * (prev_t * ep.abs() + t * e.abs());
+    ints.ise += 0.5 * dt * (ep * ep + e * e);
+}
+
+/// The pair `(a, b)`'s errors `(κ_a − ρ_a) − (κ_b − ρ_b)` per channel from
+/// `cur` (κ − ρ per agent) into its integrals and previous errors.
+#[inline(always)]
+pub(crate) fn pair_errors(
+    (a, b): (usize, usize),
+    ints: &mut [ErrorIntegrals; 4],
+    prev: &mut [f64; 4],
+    cur: &[[f64; 4]],
+    time: PairTime,
+) {
+    let (da, db) = (&cur[a], &cur[b]);
+    for c in 0..4 {
+        let e = da[c] - db[c];
+        if time.started {
+            pair_step(&mut ints[c], prev[c], e, time);
+        }
+        prev[c] = e;
+    }
+}
+
+/// κ − ρ of one agent's sample, per channel.
+#[inline(always)]
+pub(crate) fn kappa_minus_rho(s: &crate::control::ChannelSample) -> [f64; 4] {
+    std::array::from_fn(|c| s.q[c] - s.rho[c])
+}
+
+/// Follower `f`'s squared 3-D distance from its slot relative to the
+/// reference `r`: |(q_f − q_r) − (ρ_f − ρ_r)|² over x, y, h.
+#[inline(always)]
+pub(crate) fn formation_d2(
+    sf: &crate::control::ChannelSample,
+    sr: &crate::control::ChannelSample,
+) -> f64 {
+    let mut d2 = 0.0;
+    for c in 0..3 {
+        let e = (sf.q[c] - sr.q[c]) - (sf.rho[c] - sr.rho[c]);
+        d2 += e * e;
+    }
+    d2
+}
+
+/// The running extremes of κ − ρ per channel over part of a team, to be
+/// merged (max and min: exact in any order) into [`Extremes::spread`].
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Extremes {
+    hi: [f64; 4],
+    lo: [f64; 4],
+}
+
+impl Default for Extremes {
+    fn default() -> Self {
+        Extremes {
+            hi: [f64::NEG_INFINITY; 4],
+            lo: [f64::INFINITY; 4],
         }
     }
-    std::array::from_fn(|c| {
-        let s = hi[c] - lo[c];
-        if s > 0.0 { s } else { 0.0 }
-    })
+}
+
+impl Extremes {
+    /// Takes in one agent's κ − ρ.
+    #[inline(always)]
+    #[allow(clippy::needless_range_loop)] // per-channel arrays indexed in parallel
+    pub fn add(&mut self, v: &[f64; 4]) {
+        for c in 0..4 {
+            self.hi[c] = self.hi[c].max(v[c]);
+            self.lo[c] = self.lo[c].min(v[c]);
+        }
+    }
+
+    /// Takes in another part's extremes.
+    #[allow(clippy::needless_range_loop)] // per-channel arrays indexed in parallel
+    pub fn merge(&mut self, o: &Extremes) {
+        for c in 0..4 {
+            self.hi[c] = self.hi[c].max(o.hi[c]);
+            self.lo[c] = self.lo[c].min(o.lo[c]);
+        }
+    }
+
+    /// max − min per channel (0 for an empty or agreeing team).
+    pub fn spread(&self) -> [f64; 4] {
+        std::array::from_fn(|c| {
+            let s = self.hi[c] - self.lo[c];
+            if s > 0.0 { s } else { 0.0 }
+        })
+    }
+}
+
+/// The parts of one sample that are computed agent by agent and pair by
+/// pair ([`MetricsAccumulator::split`]), each through the same expression
+/// as [`MetricsAccumulator::sample`]: κ − ρ into `cur` (team agents' into
+/// [`Extremes`]), each pair's step by [`pair_errors`], each agent's
+/// demand by [`record_demand`], the separation check, each follower's
+/// [`formation_d2`] against `formation` (the reference, when the formation
+/// error is being accumulated).
+pub(crate) struct Split<'a> {
+    pub cur: &'a mut [[f64; 4]],
+    pub pairs: &'a [(usize, usize)],
+    pub ints: &'a mut [[ErrorIntegrals; 4]],
+    pub prev: &'a mut [[f64; 4]],
+    pub demand: &'a mut [DemandMetrics],
+    pub infeasible: &'a mut [usize],
+    pub separation: &'a mut separation::Separation,
+    pub time: PairTime,
+    pub formation: Option<usize>,
 }
 
 /// One control instant's demand of an agent into its slot (see

@@ -68,13 +68,15 @@ pub struct SimSection {
     #[serde(default)]
     pub bounds: BoundsSection,
     /// Seed of the run's random streams (network, sensors, turbulence;
-    /// default 0). Generated layouts and graphs keep their own `seed`.
+    /// default [`Self::DEFAULT_SEED`]). Generated layouts and graphs keep their own `seed`.
     pub seed: Option<u64>,
 }
 
 impl SimSection {
     /// Default trace period `record_every` [s].
     pub const DEFAULT_RECORD_EVERY: f64 = 0.01;
+    /// Default `seed` of the run's random streams.
+    pub const DEFAULT_SEED: u64 = 0;
 }
 
 /// `[sim.bounds]`: beyond these a run is declared diverged.

@@ -269,7 +269,7 @@ fn sim_settings(s: &schema::SimSection) -> Result<SimSettings, ScenarioError> {
         integrator: s.integrator,
         dopri: dopri_settings(s)?,
         bounds: bounds(&s.bounds)?,
-        seed: s.seed.unwrap_or(0),
+        seed: s.seed.unwrap_or(SimSection::DEFAULT_SEED),
     })
 }
 

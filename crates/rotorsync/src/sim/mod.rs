@@ -11,11 +11,12 @@
 //! Per step nothing is allocated: the team snapshot, the trace row and the
 //! metric accumulators are sized to the team at construction.
 //!
-//! From [`PARALLEL_MIN_AGENTS`] agents on, [`Simulation::set_threads`] (or
-//! [`Simulation::set_thread_pool`]) steps the agents of each step in
-//! parallel on a rayon pool, bit-identical to one thread (see `par.rs`);
-//! the default is one thread.
+//! From [`PARALLEL_MIN_AGENTS`] agents on, [`Simulation::set_threads`]
+//! steps the agents of each step in parallel on a [`crew::Crew`] of the
+//! simulation's own, bit-identical to one thread (see `par.rs`); the
+//! default is one thread.
 
+pub mod crew;
 mod par;
 pub mod trace;
 
@@ -31,6 +32,7 @@ use crate::control::{
 };
 use crate::formation::HeadingTracker;
 use crate::integrate::{IntegratorKind, dopri5_integrate, rk4_step, rk4_step_from_k1};
+use crate::metrics::Extremes;
 use crate::metrics::{Metrics, MetricsAccumulator};
 use crate::model::rotor::{mix, net_speed, speeds_from_squares, unmix};
 use crate::model::wind::Disturbance;
@@ -481,7 +483,7 @@ impl<S: TraceSink> Simulation<S> {
     }
 
     fn reset_controllers(&mut self) {
-        self.snapshot(0.0);
+        self.snapshot(0.0, false);
         for i in 0..self.agents.len() {
             self.reset_controller(i, 0.0);
         }
@@ -509,12 +511,16 @@ impl<S: TraceSink> Simulation<S> {
         self.reset_controller(i, self.time());
     }
 
-    /// Steps the agents of each step on `n` threads of a pool of the
-    /// simulation's own (started here), or on the calling thread alone for
-    /// `n = 1` (the default). Results are bit-identical whatever `n`. Teams
-    /// of fewer than [`PARALLEL_MIN_AGENTS`] agents stay on the sequential
-    /// loop (too little work per step to share); [`Simulation::threads`]
-    /// tells which path runs.
+    /// Steps the agents of each step on `n` threads: the calling thread and
+    /// `n − 1` threads of the simulation's own [`crew::Crew`] (started here,
+    /// stopped when the simulation is dropped; between steps they wait
+    /// awake for [`crew::SPIN_TIME`], then sleep), or on the calling thread
+    /// alone for `n = 1` (the default). Results are bit-identical whatever
+    /// `n`. Teams of fewer than [`PARALLEL_MIN_AGENTS`] agents stay on the
+    /// sequential loop (too little work per step to share);
+    /// [`Simulation::threads`] tells which path runs. Simulations stepped
+    /// side by side (a tuner's candidates) should keep one thread each: the
+    /// crews do not share cores.
     ///
     /// # Errors
     /// [`SimError::Threads`] for `n = 0` or if the threads cannot be started.
@@ -523,41 +529,18 @@ impl<S: TraceSink> Simulation<S> {
         if n == 0 {
             return Err(refuse("at least one thread is needed".into()));
         }
+        self.par = None;
         if n == 1 || self.agents.len() < PARALLEL_MIN_AGENTS {
-            self.par = None;
             return Ok(());
         }
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .thread_name(|i| format!("rotorsync-step-{i}"))
-            .build()
-            .map_err(|e| refuse(e.to_string()))?;
-        self.set_thread_pool(Arc::new(pool));
+        let crew = crew::Crew::new(n).map_err(|e| refuse(e.to_string()))?;
+        self.par = Some(par::Parallel::new(crew, self.agents.len()));
         Ok(())
-    }
-
-    /// Steps the agents of each step on `pool`'s threads (a pool shared with
-    /// other simulations or other work; nested use is fine: a simulation
-    /// stepped from inside `pool` shares its threads instead of adding its
-    /// own). Same rules as [`Simulation::set_threads`]: a pool of one thread
-    /// or a team of fewer than [`PARALLEL_MIN_AGENTS`] agents keeps the
-    /// sequential loop.
-    pub fn set_thread_pool(&mut self, pool: Arc<rayon::ThreadPool>) {
-        let n = self.agents.len();
-        self.par = (pool.current_num_threads() > 1 && n >= PARALLEL_MIN_AGENTS)
-            .then(|| par::Parallel::new(pool, n));
     }
 
     /// Threads the agents are stepped on: 1 on the sequential loop.
     pub fn threads(&self) -> usize {
         self.par.as_ref().map_or(1, par::Parallel::threads)
-    }
-
-    /// The pool the agents are stepped on (`None` on the sequential loop).
-    /// Stepping from inside it (`pool.install(|| sim.run())`) saves the
-    /// hand-over to the pool at every phase of every step.
-    pub fn thread_pool(&self) -> Option<&Arc<rayon::ThreadPool>> {
-        self.par.as_ref().map(par::Parallel::pool)
     }
 
     /// The scenario.
@@ -676,8 +659,10 @@ impl<S: TraceSink> Simulation<S> {
         }
     }
 
-    /// Fills the team snapshot at time t: channels and formation offsets.
-    fn snapshot(&mut self, t: f64) {
+    /// Fills the team snapshot at time t: channels and formation offsets;
+    /// on the parallel path with `split`, also each agent's κ − ρ of the
+    /// metrics, and the team's extremes (returned; `None` otherwise).
+    fn snapshot(&mut self, t: f64, split: bool) -> Option<Extremes> {
         if let Some(par) = &mut self.par {
             let heading = match self.sc.leader {
                 Some(l) => {
@@ -687,8 +672,16 @@ impl<S: TraceSink> Simulation<S> {
                 }
                 None => 0.0,
             };
-            par.snapshot(&mut self.agents, &mut self.team, &self.sc, heading, t);
-            return;
+            let metrics = split.then(|| self.metrics.cur_parts());
+            let x = par.snapshot(
+                &mut self.agents,
+                &mut self.team,
+                metrics,
+                &self.sc,
+                heading,
+                t,
+            );
+            return split.then_some(x);
         }
         for (i, a) in self.agents.iter_mut().enumerate() {
             self.team[i] = sample_agent(a);
@@ -708,53 +701,60 @@ impl<S: TraceSink> Simulation<S> {
                 a.offsets.eval(t, heading)
             };
         }
+        None
     }
 
-    /// Control at a sampling instant: snapshot, controllers, rotor model.
+    /// Control at a sampling instant: snapshot, controllers, rotor model,
+    /// metrics.
     ///
     /// With `and_integrate` (a step without a trace row), the parallel path
-    /// also integrates each agent right after its own update (one fork-join
-    /// instead of two; a controller reads the snapshot, never another
-    /// agent's state), leaves the integration's failure in
-    /// `self.fused_failure` and returns true; false: not integrated.
+    /// also integrates each agent right after its own update (a controller
+    /// reads the snapshot, never another agent's state), leaves the
+    /// integration's failure in `self.fused_failure` and returns true;
+    /// false: not integrated.
     fn control(&mut self, t: f64, and_integrate: bool) -> bool {
-        self.snapshot(t);
+        let split = self.par.is_some() && self.metrics.splits();
+        let extremes = self.snapshot(t, split);
         let graphs = &self.sc.graphs;
         while self.graph_idx + 1 < graphs.len() && t >= graphs[self.graph_idx + 1].0 {
             self.graph_idx += 1;
         }
         let graph = graphs.get(self.graph_idx).map(|g| &g.1);
         let (law, leader) = (self.sc.formation_law, self.sc.leader);
-        let mut integrated = false;
-        if let Some(par) = &mut self.par {
-            let team = par::TeamInputs {
-                team: &self.team,
-                graph,
-                leader,
-                law,
-            };
-            if and_integrate {
-                self.fused_failure =
-                    par.control_integrate(&mut self.agents, team, &self.sc, &self.ids, t);
-                integrated = true;
-            } else {
-                par.control(&mut self.agents, team, t);
-            }
-            // Per-agent slots into each agent's own demand metrics.
-            par.fold_demands(&mut self.metrics);
-        } else {
+        self.control_samples += 1;
+        let Some(par) = &mut self.par else {
             for i in 0..self.agents.len() {
                 let view = TeamView::new(i, &self.team, graph, leader, law);
                 let d = control_agent(&mut self.agents[i], &view, t);
                 self.metrics.demand(i, &d.demand, &d.omega_sq, d.feasible);
             }
-        }
-        self.control_samples += 1;
-        match &self.par {
-            Some(par) => self.metrics.sample_on(t, &self.team, Some(par.executor())),
+            self.metrics.sample(t, &self.team);
+            return false;
+        };
+        let inputs = par::TeamInputs {
+            team: &self.team,
+            graph,
+            leader,
+            law,
+        };
+        let integrate = and_integrate.then_some((&*self.sc, &self.ids[..]));
+        self.fused_failure = par.control(
+            &mut self.agents,
+            inputs,
+            &mut self.metrics,
+            split,
+            integrate,
+            t,
+        );
+        match extremes {
+            Some(x) => {
+                let par = &*par;
+                self.metrics
+                    .finish_sample(t, x.spread(), Some(|f| par.form_d2(f)));
+            }
             None => self.metrics.sample(t, &self.team),
         }
-        integrated
+        and_integrate
     }
 
     /// Hands one row at time t to the trace sink; stops the run if it fails.
@@ -818,7 +818,7 @@ impl<S: TraceSink> Simulation<S> {
     fn end(&mut self) {
         let t_end = self.time();
         if self.failure.is_none() && self.trace_error.is_none() {
-            self.snapshot(t_end);
+            self.snapshot(t_end, false);
             self.metrics.sample(t_end, &self.team);
             // The final state is always the last row, also when t_final is
             // not a multiple of record_every.

@@ -1,66 +1,74 @@
 //! The parallel path of the stepping loop: the per-agent work of a step —
 //! the snapshot of each agent, its controller update and rotor model, its
-//! integration — in chunks of agents on a rayon pool, with the same numbers
-//! as the sequential loop bit for bit.
+//! integration, its share of the metrics — in chunks of agents on a
+//! [`Crew`], with the same numbers as the sequential loop bit for bit.
 //!
 //! Why the results cannot depend on the number of threads:
 //!
-//! * every controller reads the same snapshot (`team`, filled before any
-//!   controller runs) and writes only its own agent;
+//! * every controller reads the same snapshot (`team`, filled in a phase
+//!   before any controller runs) and writes only its own agent;
 //! * each agent's arithmetic is the sequential loop's own code
-//!   (`sample_agent`, `control_agent`, `integrate_agent`), run once per agent
-//!   whatever the chunk it falls in;
-//! * the demand metrics go to one slot per agent, then into that agent's
-//!   own demand metrics ([`Parallel::fold_demands`]: no sum across agents);
-//!   the team metrics (`MetricsAccumulator::sample_on`) compute each agent's
-//!   and each pair's terms on the pool and take sums and extremes on the
-//!   calling thread in agent and pair order;
+//!   (`sample_agent`, `control_agent`, `integrate_agent`, the metrics'
+//!   kernels `kappa_minus_rho`, `pair_errors`, `record_demand`,
+//!   `formation_d2`), run once per agent whatever the chunk or thread it
+//!   falls on;
+//! * what is combined across agents is combined exactly: extremes (max and
+//!   min, the same in any order), the lowest failing index (a min), and the
+//!   one sum, the formation error, is taken afterwards on the calling
+//!   thread in team order from per-agent terms;
 //! * a divergence: the sequential loop stops at the first failing agent,
 //!   leaving it at its state at t and later agents not integrated. Here every
 //!   agent is integrated (each failing one put back to its state at t by
-//!   `integrate_agent`), the lowest failing index k is found by a min-reduction
-//!   (associative and commutative, so the order chunks finish in does not
-//!   matter), and the agents after k are put back from the state saved before
-//!   the step: the same states, the same failure, the same trace row.
+//!   `integrate_agent`), the lowest failing index k is found, and the agents
+//!   after k are put back from the state saved before the step: the same
+//!   states, the same failure, the same trace row.
 //!
-//! A control step is two fork-joins: the snapshot (after the leader's
-//! sample, for the formation heading), then each agent's update and, unless
-//! the step writes a trace row, its integration right after (a controller
-//! reads the snapshot, never another agent's state); a step with a trace
-//! row integrates in a third fork-join after the row.
+//! A control step is two phases (two jobs of the crew): the snapshot with
+//! each agent's κ − ρ and the team's extremes (after the leader's sample,
+//! for the formation heading); then each agent's update and, unless the
+//! step writes a trace row, its integration right after (a controller reads
+//! the snapshot, never another agent's state), with its demand and
+//! formation terms; in the same phase each member integrates its share of
+//! the metric pairs, and the last member runs the separation check first
+//! (the others take its chunks meanwhile). A step with a trace row
+//! integrates in a third phase after the row; a step without control is one
+//! phase.
 //!
-//! Nothing is allocated per step: the slots are sized when the path is set
-//! up, rayon's fork-join keeps its jobs on the stack. Stepping from outside
-//! the pool hands each fork-join over to it (rayon's injector, which takes
-//! a new block every 63 jobs, and a wake-up); from inside
-//! (`pool.install(|| sim.run())`, as `rotorsync run` does) neither.
+//! Nothing is allocated per step: the slots and partials are sized when the
+//! path is set up, a job is a closure on the stack.
 
+use super::crew::{Crew, Disjoint};
 use super::{AgentRt, Demand, Failure, control_agent, integrate_agent, sample_agent};
 use crate::control::{ChannelSample, TeamView};
 use crate::formation::FormationLaw;
 use crate::graph::Digraph;
+use crate::metrics::{Extremes, MetricsAccumulator, Split};
 use crate::model::AgentState;
 use crate::scenario::Scenario;
-use rayon::prelude::*;
-use std::sync::Arc;
+use std::ops::Range;
+use std::sync::Mutex;
 
 /// Below this many agents a step is too little work to share: the
 /// sequential loop runs whatever the thread count (measured, see
 /// `docs/performance.md`, "Multi-core stepping").
 pub const PARALLEL_MIN_AGENTS: usize = 64;
 
-/// Fewest agents in a chunk (a chunk is one unit of work for a thread).
+/// Fewest agents in a chunk (a chunk is one claim of a member).
 const MIN_CHUNK: usize = 16;
 
-/// Chunks per thread: more than one, so that a thread slowed down by other
-/// work on its core leaves its chunks to the others (work stealing).
-const CHUNKS_PER_THREAD: usize = 4;
+/// Most agents in a chunk.
+const MAX_CHUNK: usize = 1024;
+
+/// Metric pairs in a side task.
+const PAIR_CHUNK: usize = 1024;
+
+/// Chunks per member: enough that a member slowed down by other work on its
+/// core leaves a share of its block to the others.
+const CHUNKS_PER_THREAD: usize = 32;
 
 /// Per-agent scratch of the parallel path.
 #[derive(Clone, Copy, Debug, Default)]
 struct Slot {
-    /// The demand of the last control instant.
-    demand: Demand,
     /// State before the step being integrated.
     prev: AgentState,
     /// Dormand–Prince step size before the step.
@@ -87,11 +95,24 @@ impl TeamInputs<'_> {
     }
 }
 
-/// The pool and the per-agent slots of the parallel path.
+/// What one member found in a phase.
+#[derive(Clone, Debug, Default)]
+struct Partial {
+    extremes: Extremes,
+    failure: Option<(usize, Failure)>,
+}
+
+/// The crew and the per-agent slots of the parallel path.
 pub(super) struct Parallel {
-    pool: Arc<rayon::ThreadPool>,
+    crew: Crew,
+    n: usize,
     chunk: usize,
     slots: Vec<Slot>,
+    /// Per agent: the formation term of the last split sample
+    /// (`formation_d2`), summed in team order on the calling thread.
+    form_d2: Vec<f64>,
+    /// One per member, each written by its member only (uncontended locks).
+    partials: Vec<Mutex<Partial>>,
 }
 
 /// The lower-index failure of two.
@@ -106,100 +127,223 @@ fn first_failure(
     }
 }
 
+/// One unit of work of a phase.
+enum Task {
+    /// The phase's side task `j` (`0..side`).
+    Side(usize),
+    /// A chunk of agents.
+    Agents(Range<usize>),
+}
+
+/// A phase's work on one task, with the member's partial.
+type PhaseFn<'a> = dyn Fn(Task, &mut Partial) + Sync + 'a;
+
+/// Runs one phase on `crew`: `f` on each of `side` side tasks and each
+/// chunk of `chunk` agents of `0..n`, each once, on whichever member
+/// claims it; returns the members' partials, merged (failure: the lowest
+/// index).
+fn phase(
+    crew: &mut Crew,
+    partials: &[Mutex<Partial>],
+    (n, chunk, side): (usize, usize, usize),
+    f: &PhaseFn<'_>,
+) -> Partial {
+    let take =
+        |p: &Mutex<Partial>| std::mem::take(&mut *p.lock().unwrap_or_else(|e| e.into_inner()));
+    for p in partials {
+        take(p);
+    }
+    crew.run(side + n.div_ceil(chunk), &|m| {
+        let mut mine = partials[m.index()]
+            .lock()
+            .unwrap_or_else(|e| e.into_inner());
+        while let Some(c) = m.claim() {
+            let task = match c.checked_sub(side) {
+                None => Task::Side(c),
+                Some(c) => Task::Agents(c * chunk..((c + 1) * chunk).min(n)),
+            };
+            f(task, &mut mine);
+        }
+    });
+    let mut all = Partial::default();
+    for p in partials {
+        let p = take(p);
+        all.extremes.merge(&p.extremes);
+        all.failure = first_failure(all.failure, p.failure);
+    }
+    all
+}
+
 impl Parallel {
-    /// The parallel path for `n` agents on `pool`.
-    pub(super) fn new(pool: Arc<rayon::ThreadPool>, n: usize) -> Self {
-        let threads = pool.current_num_threads().max(1);
-        let chunk = n.div_ceil(threads * CHUNKS_PER_THREAD).max(MIN_CHUNK);
+    /// The parallel path for `n` agents on `crew`.
+    pub(super) fn new(crew: Crew, n: usize) -> Self {
+        let threads = crew.threads();
+        let chunk = (n / (threads * CHUNKS_PER_THREAD)).clamp(MIN_CHUNK, MAX_CHUNK);
         Parallel {
-            pool,
+            partials: (0..threads).map(|_| Mutex::default()).collect(),
+            crew,
+            n,
             chunk,
             slots: vec![Slot::default(); n],
+            form_d2: vec![0.0; n],
         }
     }
 
-    /// Threads of the pool.
+    /// Threads of the crew.
     pub(super) fn threads(&self) -> usize {
-        self.pool.current_num_threads()
-    }
-
-    /// The pool.
-    pub(super) fn pool(&self) -> &Arc<rayon::ThreadPool> {
-        &self.pool
+        self.crew.threads()
     }
 
     /// Fills `team` with every agent's channels and formation offsets at
-    /// time t (`heading`: the formation frame's, from the leader).
+    /// time t (`heading`: the formation frame's, from the leader); with
+    /// `metrics` (where they split), each agent's κ − ρ into it and the team
+    /// agents' extremes, returned.
     pub(super) fn snapshot(
         &mut self,
         agents: &mut [AgentRt],
         team: &mut [ChannelSample],
+        metrics: Option<(&mut [[f64; 4]], &[bool])>,
         sc: &Scenario,
         heading: f64,
         t: f64,
-    ) {
-        let chunk = self.chunk;
-        self.pool.install(|| {
-            agents
-                .par_chunks_mut(chunk)
-                .zip(team.par_chunks_mut(chunk))
-                .zip(sc.agents.par_chunks(chunk))
-                .for_each(|((agents, team), specs)| {
-                    for ((a, s), spec) in agents.iter_mut().zip(team).zip(specs) {
-                        *s = sample_agent(a);
-                        if !a.zero_offsets {
-                            s.rho = spec.offsets.eval(t, heading);
-                        }
+    ) -> Extremes {
+        let (agents, team) = (Disjoint::new(agents), Disjoint::new(team));
+        let (cur, in_team) = match metrics {
+            Some((cur, in_team)) => (Some(Disjoint::new(cur)), in_team),
+            None => (None, &[][..]),
+        };
+        let shape = (self.n, self.chunk, 0);
+        phase(&mut self.crew, &self.partials, shape, &|task, part| {
+            let Task::Agents(r) = task else { return };
+            // SAFETY: `r` is a chunk this member claimed, used once per slice.
+            let (a, s) = unsafe { (agents.get(r.clone()), team.get(r.clone())) };
+            // SAFETY: as above.
+            let mut cur = cur.as_ref().map(|c| unsafe { c.get(r.clone()) });
+            for (k, (a, s)) in a.iter_mut().zip(s.iter_mut()).enumerate() {
+                let i = r.start + k;
+                *s = sample_agent(a);
+                if !a.zero_offsets {
+                    s.rho = sc.agents[i].offsets.eval(t, heading);
+                }
+                if let Some(cur) = cur.as_mut() {
+                    let d = &mut cur[k];
+                    *d = crate::metrics::kappa_minus_rho(s);
+                    if in_team[i] {
+                        part.extremes.add(d);
                     }
-                });
-        });
+                }
+            }
+        })
+        .extremes
     }
 
     /// Every agent's control update and rotor model at time t from the
-    /// snapshot; the demands go to the slots.
-    pub(super) fn control(&mut self, agents: &mut [AgentRt], team: TeamInputs<'_>, t: f64) {
-        self.each_agent(agents, |i, a, slot| {
-            slot.demand = control_agent(a, &team.view(i), t);
-            None
-        });
-    }
-
-    /// [`Parallel::control`], each agent integrated right after its update
-    /// (as [`Parallel::integrate`]).
-    pub(super) fn control_integrate(
+    /// snapshot, its demand (and, with `metrics`, the rest of the sample's
+    /// per-agent and per-pair parts) into the metrics; with `integrate`,
+    /// each agent integrated right after its update (as
+    /// [`Parallel::integrate`]) and the failure of the lowest-index failing
+    /// agent returned.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn control(
         &mut self,
         agents: &mut [AgentRt],
-        team: TeamInputs<'_>,
-        sc: &Scenario,
-        ids: &[String],
+        inputs: TeamInputs<'_>,
+        metrics: &mut MetricsAccumulator,
+        split: bool,
+        integrate: Option<(&Scenario, &[String])>,
         t: f64,
     ) -> Option<Failure> {
-        let first = self.each_agent(agents, |i, a, slot| {
-            slot.demand = control_agent(a, &team.view(i), t);
-            integrate_one(a, slot, i, sc, t)
+        let agents_d = Disjoint::new(agents);
+        let slots = Disjoint::new(&mut self.slots);
+        let form_d2 = Disjoint::new(&mut self.form_d2);
+        let Split {
+            cur,
+            pairs,
+            ints,
+            prev,
+            demand,
+            infeasible,
+            separation,
+            time,
+            formation,
+            ..
+        } = metrics.split(t);
+        let (demand, infeasible) = (Disjoint::new(demand), Disjoint::new(infeasible));
+        // The pair integrals (member k: the k-th share) and the separation
+        // check (the last member), besides the agents.
+        let pair_parts = split.then(|| {
+            (
+                pairs,
+                Disjoint::new(ints),
+                Disjoint::new(prev),
+                &*cur,
+                Mutex::new(separation),
+                time,
+            )
         });
-        self.after_failure(agents, ids, first)
+        let form = if split { formation } else { None };
+        let team = inputs.team;
+        // Side tasks: the separation check (first: the longest), then the
+        // pair integrals in chunks of PAIR_CHUNK pairs.
+        let side = pair_parts
+            .as_ref()
+            .map_or(0, |p| 1 + p.0.len().div_ceil(PAIR_CHUNK));
+        let shape = (self.n, self.chunk, side);
+        let result = phase(&mut self.crew, &self.partials, shape, &|task, part| {
+            let r = match task {
+                Task::Agents(r) => r,
+                Task::Side(j) => {
+                    let Some((pairs, ints, prev, cur, sep, time)) = &pair_parts else {
+                        return;
+                    };
+                    if j == 0 {
+                        let mut sep = sep.lock().unwrap_or_else(|e| e.into_inner());
+                        sep.check(time.t, |i| [team[i].q[0], team[i].q[1], team[i].q[2]]);
+                        return;
+                    }
+                    let own = (j - 1) * PAIR_CHUNK..(j * PAIR_CHUNK).min(pairs.len());
+                    // SAFETY: each pair chunk is one task, claimed once.
+                    let (ints, prev) = unsafe { (ints.get(own.clone()), prev.get(own.clone())) };
+                    for ((&ab, ints), prev) in pairs[own].iter().zip(ints).zip(prev) {
+                        crate::metrics::pair_errors(ab, ints, prev, cur, *time);
+                    }
+                    return;
+                }
+            };
+            // SAFETY: `r` is a chunk this member claimed, used once per slice.
+            let (a, sl, dm, inf, fd) = unsafe {
+                (
+                    agents_d.get(r.clone()),
+                    slots.get(r.clone()),
+                    demand.get(r.clone()),
+                    infeasible.get(r.clone()),
+                    form_d2.get(r.clone()),
+                )
+            };
+            let each = a.iter_mut().zip(sl).zip(dm).zip(inf).zip(fd);
+            for (k, ((((a, slot), dm), inf), fd)) in each.enumerate() {
+                let i = r.start + k;
+                let d: Demand = control_agent(a, &inputs.view(i), t);
+                crate::metrics::record_demand(dm, inf, &d.demand, &d.omega_sq, d.feasible);
+                if let Some(rf) = form {
+                    *fd = crate::metrics::formation_d2(&team[i], &team[rf]);
+                }
+                if let Some((sc, _)) = integrate {
+                    let f = integrate_one(a, slot, i, sc, t);
+                    part.failure = first_failure(part.failure.take(), f);
+                }
+            }
+        });
+        let failure = result.failure;
+        match integrate {
+            Some((_, ids)) => self.after_failure(agents, ids, failure),
+            None => None,
+        }
     }
 
-    /// Records the demands of the last control instant into the metrics,
-    /// each agent's into its own slot (in parallel: no order to keep).
-    pub(super) fn fold_demands(&self, metrics: &mut crate::metrics::MetricsAccumulator) {
-        let (slots, chunk) = (&self.slots, self.chunk);
-        self.pool.install(|| {
-            metrics
-                .demand_slots()
-                .zip(slots.par_iter())
-                .with_min_len(chunk)
-                .for_each(|((d, inf), s)| {
-                    let s = &s.demand;
-                    crate::metrics::record_demand(d, inf, &s.demand, &s.omega_sq, s.feasible);
-                });
-        });
-    }
-
-    /// The pool and the chunk size, for the team metrics' parallel parts.
-    pub(super) fn executor(&self) -> (&rayon::ThreadPool, usize) {
-        (&self.pool, self.chunk)
+    /// The formation term of agent `i` at the last split sample.
+    pub(super) fn form_d2(&self, i: usize) -> f64 {
+        self.form_d2[i]
     }
 
     /// Integrates every agent over one step from time t; on a divergence,
@@ -212,33 +356,21 @@ impl Parallel {
         ids: &[String],
         t: f64,
     ) -> Option<Failure> {
-        let first = self.each_agent(agents, |i, a, slot| integrate_one(a, slot, i, sc, t));
-        self.after_failure(agents, ids, first)
-    }
-
-    /// Runs `f(i, agent i, its slot)` for every agent, in parallel chunks;
-    /// the lowest-index failure `f` reports.
-    fn each_agent(
-        &mut self,
-        agents: &mut [AgentRt],
-        f: impl Fn(usize, &mut AgentRt, &mut Slot) -> Option<(usize, Failure)> + Sync,
-    ) -> Option<(usize, Failure)> {
-        let chunk = self.chunk;
-        let slots = &mut self.slots;
-        self.pool.install(|| {
-            agents
-                .par_chunks_mut(chunk)
-                .zip(slots.par_chunks_mut(chunk))
-                .enumerate()
-                .map(|(c, (agents, slots))| {
-                    let mut first = None;
-                    for (k, (a, slot)) in agents.iter_mut().zip(slots).enumerate() {
-                        first = first.or(f(c * chunk + k, a, slot));
-                    }
-                    first
-                })
-                .reduce(|| None, first_failure)
+        let agents_d = Disjoint::new(agents);
+        let slots = Disjoint::new(&mut self.slots);
+        let shape = (self.n, self.chunk, 0);
+        let failure = phase(&mut self.crew, &self.partials, shape, &|task, part| {
+            let Task::Agents(r) = task else { return };
+            // SAFETY: `r` is a chunk this member claimed, used once per slice.
+            let (a, sl) = unsafe { (agents_d.get(r.clone()), slots.get(r.clone())) };
+            for (k, (a, slot)) in a.iter_mut().zip(sl).enumerate() {
+                let i = r.start + k;
+                let f = integrate_one(a, slot, i, sc, t);
+                part.failure = first_failure(part.failure.take(), f);
+            }
         })
+        .failure;
+        self.after_failure(agents, ids, failure)
     }
 
     /// After a parallel integration whose lowest failing agent is `first`:
