@@ -31,8 +31,8 @@ use crate::model::Vehicle;
 /// m = 0.964 kg, b = 7.66·10⁻⁵ N·s², d = 5.63·10⁻⁶ N·m·s², l = 0.22 m.
 ///
 /// The fields the paper leaves out are its own choices: the gyroscopic
-/// moments (A12) are neglected (`J_p = 0`), and it sets no rotor limits and no
-/// motor lag.
+/// moments (A12) are neglected (`J_p = 0`), and it sets no rotor limits, no
+/// motor lag and no airframe drag.
 pub const VEHICLE: Vehicle = Vehicle {
     m: 0.964,
     g: 9.81,
@@ -46,6 +46,8 @@ pub const VEHICLE: Vehicle = Vehicle {
     omega_min: None,
     omega_max: None,
     motor_tau: None,
+    drag_linear: [0.0; 3],
+    drag_quadratic: [0.0; 3],
 };
 
 // ------------------------------------------------------- Tables 3 – 5

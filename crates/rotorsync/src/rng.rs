@@ -53,11 +53,58 @@ impl Stream {
         (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
     }
 
+    /// Two independent standard normal deviates by Marsaglia's polar
+    /// method (a point uniform in the unit disc, drawn by rejection from
+    /// the square: on average 2.55 uniforms, one logarithm and no
+    /// trigonometry per pair), for noise drawn every step.
+    pub fn normal_pair(&mut self) -> (f64, f64) {
+        loop {
+            let u = 2.0 * self.uniform() - 1.0;
+            let v = 2.0 * self.uniform() - 1.0;
+            let s = u * u + v * v;
+            if s > 0.0 && s < 1.0 {
+                let f = (-2.0 * s.ln() / s).sqrt();
+                return (u * f, v * f);
+            }
+        }
+    }
+
     /// Fisher–Yates shuffle.
     pub fn shuffle<T>(&mut self, items: &mut [T]) {
         for i in (1..items.len()).rev() {
             let j = self.index(i + 1);
             items.swap(i, j);
+        }
+    }
+}
+
+/// Standard normal deviates one at a time from a [`Stream`], drawn in
+/// pairs ([`Stream::normal_pair`]) with the second kept for the next call:
+/// the sequence depends only on the stream and the number of calls.
+pub struct Normals {
+    stream: Stream,
+    spare: Option<f64>,
+}
+
+impl Normals {
+    /// Normals from `stream`.
+    pub fn new(stream: Stream) -> Self {
+        Normals {
+            stream,
+            spare: None,
+        }
+    }
+
+    /// The next standard normal deviate.
+    #[inline]
+    pub fn next(&mut self) -> f64 {
+        match self.spare.take() {
+            Some(x) => x,
+            None => {
+                let (a, b) = self.stream.normal_pair();
+                self.spare = Some(b);
+                a
+            }
         }
     }
 }
@@ -98,5 +145,41 @@ mod tests {
         assert_eq!(draw(7, "turbulence", "F3"), draw(7, "turbulence", "F3"));
         assert_ne!(draw(7, "turbulence", "F3"), draw(8, "turbulence", "F3"));
         assert_ne!(draw(7, "turbulence", "F3"), draw(7, "turbulence", "F4"));
+    }
+
+    #[test]
+    fn normal_pairs_are_standard_normal_and_independent() {
+        let mut n = Normals::new(Stream::keyed(3, "test", "normals"));
+        let count = 400_000;
+        let (mut s1, mut s2, mut s4, mut lag) = (0.0, 0.0, 0.0, 0.0);
+        let mut prev = 0.0;
+        let mut inside = 0usize;
+        for _ in 0..count {
+            let x = n.next();
+            s1 += x;
+            s2 += x * x;
+            s4 += x * x * x * x;
+            lag += x * prev;
+            prev = x;
+            inside += usize::from(x.abs() < 1.0);
+        }
+        let c = count as f64;
+        // Standard errors: mean 1/√n, variance √(2/n), fourth moment √(96/n),
+        // lag-1 product 1/√n; 5 standard errors each.
+        assert!((s1 / c).abs() < 5.0 / c.sqrt(), "mean {}", s1 / c);
+        assert!(
+            (s2 / c - 1.0).abs() < 5.0 * (2.0 / c).sqrt(),
+            "var {}",
+            s2 / c
+        );
+        assert!(
+            (s4 / c - 3.0).abs() < 5.0 * (96.0 / c).sqrt(),
+            "m4 {}",
+            s4 / c
+        );
+        assert!((lag / c).abs() < 5.0 / c.sqrt(), "lag-1 {}", lag / c);
+        // P(|x| < 1) = erf(1/√2) = 0.682689…
+        let p = inside as f64 / c;
+        assert!((p - 0.682_689_492).abs() < 5.0 * (0.2166 / c).sqrt(), "{p}");
     }
 }

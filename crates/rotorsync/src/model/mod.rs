@@ -6,13 +6,19 @@
 //! * [`rigid_body_derivatives`] is Eq. (1) / (A15) exactly as printed, plus the
 //!   optional gyroscopic moments of Eq. (A12).
 //! * [`rotor`] is the rotor model of Eq. (A14) and its exact inverse.
+//! * Beyond the paper: [`drag`] (airframe drag, coefficients in
+//!   [`Vehicle`]), [`turbulence`] (mean wind and Dryden gusts) and
+//!   [`sensors`] (what an agent measures of itself).
 //!
 //! Frames: the inertial z axis points **down** (hover needs `f_t = m·g`), the
 //! thrust acts along −z_body, velocities `u v w` and rates `p q r` are in the
 //! body frame, angles are ZYX Euler angles. Altitude is `h = −z`.
 
+pub mod drag;
 pub mod rotor;
+pub mod sensors;
 pub mod state;
+pub mod turbulence;
 pub mod wind;
 
 pub use rotor::{RotorSpeeds, mix, unmix};
@@ -56,6 +62,14 @@ pub struct Vehicle {
     /// First-order motor time constant τ_m [s]: Ω̇ = (Ω_cmd − Ω)/τ_m.
     /// Absent: rotors reach the commanded speed at once.
     pub motor_tau: Option<f64>,
+    /// Linear drag coefficients D_x, D_y, D_z per body axis [N·s/m]
+    /// ([`drag`]: f = −D·v_r); 0 (the paper's model): no drag.
+    #[serde(default)]
+    pub drag_linear: [f64; 3],
+    /// Quadratic drag coefficients C_x, C_y, C_z per body axis
+    /// [N·s²/m²], ½ρ·C_d·A ([`drag`]: f = −C·|v_r|·v_r); 0: none.
+    #[serde(default)]
+    pub drag_quadratic: [f64; 3],
 }
 
 impl Default for Vehicle {
@@ -135,6 +149,14 @@ impl Vehicle {
                 value,
             });
         }
+        for (field, values) in [
+            ("drag_linear", self.drag_linear),
+            ("drag_quadratic", self.drag_quadratic),
+        ] {
+            if let Some(&value) = values.iter().find(|c| !(c.is_finite() && **c >= 0.0)) {
+                return Err(VehicleError::Negative { field, value });
+            }
+        }
         Ok(())
     }
 }
@@ -151,7 +173,8 @@ pub enum VehicleError {
         /// The value given.
         value: f64,
     },
-    /// A parameter that must be finite and `>= 0` (`Jp`, `omega_min`).
+    /// A parameter that must be finite and `>= 0` (`Jp`, `omega_min`, the
+    /// drag coefficients).
     #[error("must be >= 0, got {value}")]
     Negative {
         /// Key of the parameter.
@@ -283,6 +306,29 @@ impl EulerTrig {
             p + self.sphi * tth * q + self.cphi * tth * r,
             self.cphi * q - self.sphi * r,
             (self.sphi * q + self.cphi * r) / self.cth,
+        ]
+    }
+
+    /// A world-frame vector `a` in the body frame: R_zyxᵀ · `a` (the
+    /// transpose of [`EulerTrig::rotate`]).
+    #[inline(always)]
+    pub(crate) fn rotate_transpose(&self, a: &[f64; 3]) -> [f64; 3] {
+        let EulerTrig {
+            sphi,
+            cphi,
+            sth,
+            cth,
+            spsi,
+            cpsi,
+        } = *self;
+        [
+            cpsi * cth * a[0] + cth * spsi * a[1] - sth * a[2],
+            (cpsi * sphi * sth - cphi * spsi) * a[0]
+                + (cphi * cpsi + sphi * spsi * sth) * a[1]
+                + cth * sphi * a[2],
+            (sphi * spsi + cphi * cpsi * sth) * a[0]
+                + (cphi * spsi * sth - cpsi * sphi) * a[1]
+                + cphi * cth * a[2],
         ]
     }
 

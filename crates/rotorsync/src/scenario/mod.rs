@@ -4,6 +4,7 @@
 //! Errors name the field by its path in the file (`agents[1].vehicle.m`) and
 //! the reason, in one line; syntax errors give line and column.
 
+mod environment;
 pub mod files;
 pub mod schema;
 mod validate;

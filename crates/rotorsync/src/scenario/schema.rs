@@ -43,6 +43,10 @@ pub struct ScenarioFile {
     pub formation: Option<FormationSection>,
     /// Metric settings.
     pub metrics: Option<MetricsSection>,
+    /// The air every agent flies in: mean wind, turbulence.
+    pub wind: Option<WindSection>,
+    /// What every agent measures of itself.
+    pub sensors: Option<SensorsSection>,
 }
 
 /// `[sim]`.
@@ -132,6 +136,10 @@ pub struct VehicleOverrides {
     pub omega_max: Option<f64>,
     /// Motor time constant [s].
     pub motor_tau: Option<f64>,
+    /// Linear drag per body axis [N·s/m].
+    pub drag_linear: Option<Axes>,
+    /// Quadratic drag per body axis [N·s²/m²].
+    pub drag_quadratic: Option<Axes>,
 }
 
 /// Role of an agent in the team.
@@ -164,6 +172,10 @@ pub struct AgentSection {
     pub controller: Option<toml::Table>,
     /// Formation offsets ρ of this agent.
     pub formation: Option<OffsetSection>,
+    /// This agent's air, key by key over the file's `[wind]`.
+    pub wind: Option<WindSection>,
+    /// This agent's sensors, quantity by quantity over the file's `[sensors]`.
+    pub sensors: Option<SensorsSection>,
 }
 
 /// An agent's formation offsets ρ (numbers or formulas of t).
@@ -238,6 +250,10 @@ pub struct GroupSection {
     pub psi: Option<f64>,
     /// Formation offsets ρ_x, ρ_y, ρ_h (ρ_ψ = 0); none: all zero.
     pub formation: Option<crate::formation::layout::Layout>,
+    /// Every member's air, key by key over the file's `[wind]`.
+    pub wind: Option<WindSection>,
+    /// Every member's sensors, quantity by quantity over the file's `[sensors]`.
+    pub sensors: Option<SensorsSection>,
 }
 
 impl GroupSection {
@@ -317,4 +333,150 @@ impl MetricsSection {
     pub const DEFAULT_CONSENSUS_FLOOR: f64 = 1e-3;
     /// Default `settle_time` as a fraction of `t_final`.
     pub const DEFAULT_SETTLE_FRACTION: f64 = 0.2;
+}
+
+/// Three per-axis values, written as one number (the same on every axis)
+/// or an array of three.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Axes(pub [f64; 3]);
+
+impl<'de> Deserialize<'de> for Axes {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Axes;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a number or an array of 3 numbers")
+            }
+            fn visit_f64<E: serde::de::Error>(self, x: f64) -> Result<Axes, E> {
+                Ok(Axes([x; 3]))
+            }
+            fn visit_i64<E: serde::de::Error>(self, x: i64) -> Result<Axes, E> {
+                Ok(Axes([x as f64; 3]))
+            }
+            fn visit_u64<E: serde::de::Error>(self, x: u64) -> Result<Axes, E> {
+                Ok(Axes([x as f64; 3]))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Axes, A::Error> {
+                let mut out = [0.0; 3];
+                for (k, slot) in out.iter_mut().enumerate() {
+                    *slot = seq
+                        .next_element()?
+                        .ok_or_else(|| serde::de::Error::invalid_length(k, &self))?;
+                }
+                if seq.next_element::<f64>()?.is_some() {
+                    return Err(serde::de::Error::invalid_length(4, &self));
+                }
+                Ok(Axes(out))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// `[wind]`, or an agent's / a group's `wind = { … }` (key by key over the
+/// file's): the mean wind and Dryden turbulence (`model::turbulence`).
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WindSection {
+    /// Mean wind `[x, y, z]`, inertial frame (z down) [m/s] (default 0).
+    pub mean: Option<[f64; 3]>,
+    /// Wind speed at 20 ft, W20 [m/s]: σ_w = 0.1·W20 (default 0: no turbulence).
+    pub w20: Option<f64>,
+    /// The gust model (default and only: `"dryden"`).
+    pub model: Option<crate::model::turbulence::GustModel>,
+    /// Fixed airspeed of the forming filters [m/s] (default: the agent's
+    /// speed relative to the mean wind).
+    pub airspeed: Option<f64>,
+    /// Least airspeed of the forming filters [m/s] (default
+    /// [`Self::DEFAULT_MIN_AIRSPEED`]).
+    pub min_airspeed: Option<f64>,
+}
+
+impl WindSection {
+    /// Default `min_airspeed` [m/s].
+    pub const DEFAULT_MIN_AIRSPEED: f64 = 1.0;
+
+    /// `self`'s keys over `base`'s.
+    pub fn over(&self, base: &WindSection) -> WindSection {
+        WindSection {
+            mean: self.mean.or(base.mean),
+            w20: self.w20.or(base.w20),
+            model: self.model.or(base.model),
+            airspeed: self.airspeed.or(base.airspeed),
+            min_airspeed: self.min_airspeed.or(base.min_airspeed),
+        }
+    }
+}
+
+/// `[sensors]`, or an agent's / a group's `sensors = { … }` (quantity by
+/// quantity over the file's): one entry per measured quantity
+/// (`model::sensors`); a quantity without one is read exactly.
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorsSection {
+    /// Inertial position `[x y z]`.
+    pub position: Option<SensorEntry>,
+    /// Inertial velocity `[ẋ ẏ ż]`.
+    pub velocity: Option<SensorEntry>,
+    /// Euler angles `[φ θ ψ]`.
+    pub attitude: Option<SensorEntry>,
+    /// Body rates `[p q r]`.
+    pub rates: Option<SensorEntry>,
+}
+
+impl SensorsSection {
+    /// The entries in the order of `model::sensors::Quantity::ALL`.
+    pub fn entries(&self) -> [&Option<SensorEntry>; 4] {
+        [&self.position, &self.velocity, &self.attitude, &self.rates]
+    }
+}
+
+/// One sensor: a preset's name, or a table.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SensorEntry {
+    /// `position = "gps"`.
+    Preset(crate::model::sensors::Preset),
+    /// `position = { preset = "gps", sigma = 0.5 }`.
+    Table(SensorTable),
+}
+
+impl<'de> Deserialize<'de> for SensorEntry {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::IntoDeserializer;
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = SensorEntry;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a preset (\"gps\", \"imu\", \"exact\") or a table")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<SensorEntry, E> {
+                let d: serde::de::value::StrDeserializer<'_, E> = v.into_deserializer();
+                crate::model::sensors::Preset::deserialize(d).map(SensorEntry::Preset)
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                map: A,
+            ) -> Result<SensorEntry, A::Error> {
+                SensorTable::deserialize(serde::de::value::MapAccessDeserializer::new(map))
+                    .map(SensorEntry::Table)
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// A sensor's table: a preset's values (none: σ = 0, σ_b = 0, every
+/// step), then the keys given.
+#[derive(Clone, Debug, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorTable {
+    /// The preset the other keys change.
+    pub preset: Option<crate::model::sensors::Preset>,
+    /// White-noise standard deviation per axis.
+    pub sigma: Option<Axes>,
+    /// Bias random walk per axis [unit/√s].
+    pub bias_walk: Option<Axes>,
+    /// Sample period [s], a whole multiple of dt.
+    pub period: Option<f64>,
 }

@@ -11,6 +11,8 @@ use crate::graph::Digraph;
 use crate::graph::generate::{Generator, Generators, NearBy};
 use crate::integrate::{Dopri5Settings, IntegratorKind};
 use crate::metrics::MetricsSettings;
+use crate::model::sensors::SensorsSpec;
+use crate::model::turbulence::AirSpec;
 use crate::model::wind::{Disturbance, WindShape};
 use crate::model::{STATE_NAMES, Vehicle};
 use crate::signal::Formula;
@@ -73,6 +75,10 @@ pub struct AgentSpec {
     pub offsets: Offsets,
     /// Disturbances acting on this agent.
     pub disturbances: Vec<Disturbance>,
+    /// The air it flies in (`[wind]`; `None`: still air).
+    pub air: Option<AirSpec>,
+    /// What it measures of itself (`[sensors]`; `None`: the true state).
+    pub sensors: Option<SensorsSpec>,
 }
 
 /// A validated scenario, ready for [`crate::sim::Simulation`].
@@ -109,7 +115,7 @@ fn positive(field: &str, v: f64) -> Result<f64, ScenarioError> {
     }
 }
 
-fn steps_of(field: &str, period: f64, dt: f64) -> Result<usize, ScenarioError> {
+pub(super) fn steps_of(field: &str, period: f64, dt: f64) -> Result<usize, ScenarioError> {
     let n = (period / dt).round();
     if n < 1.0 || ((n * dt - period).abs() > 1e-9 * period.max(1.0)) {
         return Err(ScenarioError::field(
@@ -143,6 +149,12 @@ fn apply_vehicle(v: &mut Vehicle, o: &schema::VehicleOverrides) {
     }
     if o.motor_tau.is_some() {
         v.motor_tau = o.motor_tau;
+    }
+    if let Some(a) = o.drag_linear {
+        v.drag_linear = a.0;
+    }
+    if let Some(a) = o.drag_quadratic {
+        v.drag_quadratic = a.0;
     }
 }
 
@@ -184,6 +196,8 @@ struct AgentContext {
     max_tilt: f64,
     /// Control period [s].
     dtc: f64,
+    /// The file's `[wind]` and `[sensors]`.
+    env: super::environment::Environment,
 }
 
 impl Scenario {
@@ -354,6 +368,7 @@ fn agents(
         gains: consensus_gains(f.consensus.as_ref())?,
         max_tilt: sim.bounds.max_tilt,
         dtc: sim.dt * sim.control_every as f64,
+        env: super::environment::Environment::new(f.wind.as_ref(), f.sensors.as_ref(), sim.dt)?,
     };
     let mut ids = AgentIds(HashMap::with_capacity(list.len()));
     let mut agents: Vec<AgentSpec> = Vec::with_capacity(list.len());
@@ -433,6 +448,7 @@ fn group(
     let vehicle = vehicle(&ctx.vehicle, &g.vehicle, &format!("{p}.vehicle"))?;
     let controller = controller_spec(&g.controller, &format!("{p}.controller"), ctx)?;
     let role = role(g.role, &controller, p)?;
+    let (air, sensors) = ctx.env.agent(g.wind.as_ref(), g.sensors.as_ref(), p)?;
     let mut out = Vec::with_capacity(g.count);
     for (m, s) in starts.iter().enumerate() {
         let mut initial = [0.0; 12];
@@ -454,6 +470,8 @@ fn group(
             controller: controller.clone(),
             offsets,
             disturbances: Vec::new(),
+            air,
+            sensors,
         });
     }
     Ok(out)
@@ -492,6 +510,7 @@ fn agent(
     let initial = initial_state(&a.initial, p, ctx.max_tilt)?;
     let controller = controller_spec(&a.controller, &format!("{p}.controller"), ctx)?;
     let role = role(a.role, &controller, p)?;
+    let (air, sensors) = ctx.env.agent(a.wind.as_ref(), a.sensors.as_ref(), p)?;
     Ok(AgentSpec {
         id: a.id.clone(),
         role,
@@ -500,6 +519,8 @@ fn agent(
         controller,
         offsets: offsets(a.formation.as_ref()),
         disturbances: Vec::new(),
+        air,
+        sensors,
     })
 }
 

@@ -32,7 +32,9 @@ use crate::control::{
 use crate::formation::HeadingTracker;
 use crate::integrate::{IntegratorKind, dopri5_integrate, rk4_step, rk4_step_from_k1};
 use crate::metrics::{Metrics, MetricsAccumulator};
+use crate::model::drag::Aero;
 use crate::model::rotor::{mix, net_speed, speeds_from_squares, unmix};
+use crate::model::sensors::{Measured, Sensors};
 use crate::model::wind::Disturbance;
 use crate::model::wind::wind_at;
 use crate::model::{
@@ -120,6 +122,10 @@ struct AgentRt {
     trig: Option<EulerTrig>,
     /// The formation offsets are identically zero (ρ = 0 without evaluating them).
     zero_offsets: bool,
+    /// Drag and the air it flies in (`None`: neither, Eq. (1) as printed).
+    aero: Option<Box<Aero>>,
+    /// Its sensors (`None`: its controller and its broadcast read the true state).
+    sensors: Option<Box<Sensors>>,
 }
 
 /// Where a simulation is.
@@ -156,6 +162,10 @@ pub struct Simulation<S: TraceSink = NoTrace> {
     par: Option<par::Parallel>,
     /// The failure of a parallel integration done with the control update.
     fused_failure: Option<Failure>,
+    /// With sensors, the true channels of every agent at the last snapshot
+    /// (which holds what each agent measured): what the metrics read.
+    /// Empty without sensors (the metrics read the snapshot).
+    truth: Vec<ChannelSample>,
 }
 
 /// Whether a state passes every check of `Simulation::check` (the usual
@@ -195,12 +205,57 @@ struct Demand {
     feasible: bool,
 }
 
+/// The channels of what an agent measured of itself.
+#[inline]
+fn measured_sample(m: &Measured) -> ChannelSample {
+    let (s, v) = (&m.state, m.velocity);
+    ChannelSample {
+        q: [s[0], s[1], -s[2], s[5]],
+        qd: [v[0], v[1], -v[2], s[11]],
+        rho: [0.0; 4],
+    }
+}
+
 /// Channel sample of agent `a` (its trigonometry cached for the first RK4
-/// stage); formation offsets are filled in by the caller.
+/// stage): what its controller reads of itself and what it broadcasts, the
+/// true state or, with sensors, what it measured; formation offsets are
+/// filled in by the caller.
 #[inline(always)]
 fn sample_agent(a: &mut AgentRt) -> ChannelSample {
     let trig = *a.trig.get_or_insert_with(|| EulerTrig::of(&a.state));
-    channel_sample(&a.state, &trig)
+    match a.sensors.as_deref_mut() {
+        None => channel_sample(&a.state, &trig),
+        Some(s) => measured_sample(s.read(&a.state, &trig)),
+    }
+}
+
+/// What an agent's controller sees of itself at time t: its true `state`,
+/// or with `sensors` what it measured at the last snapshot; `psi_sin_cos`
+/// gives (sin ψ, cos ψ) of the true ψ.
+#[inline(always)]
+fn own_view<'a>(
+    state: &'a AgentState,
+    sensors: Option<&'a Sensors>,
+    t: f64,
+    psi_sin_cos: impl FnOnce() -> (f64, f64),
+) -> OwnView<'a> {
+    match sensors {
+        None => OwnView {
+            t,
+            state,
+            att: [state[3], state[4], state[5]],
+            psi_sin_cos: psi_sin_cos(),
+        },
+        Some(s) => {
+            let m = s.measured();
+            OwnView {
+                t,
+                state: &m.state,
+                att: [m.state[3], m.state[4], m.state[5]],
+                psi_sin_cos: m.psi_sin_cos,
+            }
+        }
+    }
 }
 
 /// One control update of agent `a` at time t through its view of the
@@ -208,15 +263,11 @@ fn sample_agent(a: &mut AgentRt) -> ChannelSample {
 /// commands; returns the demand for the metrics.
 #[inline(always)]
 fn control_agent(a: &mut AgentRt, view: &TeamView<'_>, t: f64) -> Demand {
-    let own = OwnView {
-        t,
-        state: &a.state,
-        att: [a.state[3], a.state[4], a.state[5]],
-        // (sin ψ, cos ψ) from the snapshot just taken.
-        psi_sin_cos: a
-            .trig
-            .map_or_else(|| crate::math::sin_cos(a.state[5]), |tr| tr.psi_sin_cos()),
-    };
+    // (sin ψ, cos ψ) from the snapshot just taken.
+    let (trig, psi) = (a.trig, a.state[5]);
+    let own = own_view(&a.state, a.sensors.as_deref(), t, || {
+        trig.map_or_else(|| crate::math::sin_cos(psi), |tr| tr.psi_sin_cos())
+    });
     let (demand, rotor_cmd) = match a.ctrl.update(view, &own) {
         Command::Wrench(w) => (w, None),
         Command::RotorSpeeds(o) => {
@@ -313,12 +364,37 @@ fn integrate_agent(
         let omega_r = net_speed(&a.omega_cmd);
         let mut body = [0.0; 12];
         body.copy_from_slice(&a.state[..12]);
-        let k1 =
-            rigid_body_derivatives_trig(plant, &body, &trig, applied, &wind_at(ds, t), omega_r);
-        let mut f = |tt: f64, y: &[f64; 12]| -> [f64; 12] {
-            rigid_body_derivatives(plant, y, applied, &wind_at(ds, tt), omega_r)
+        let next = match a.aero.as_deref_mut() {
+            None => {
+                let k1 = rigid_body_derivatives_trig(
+                    plant,
+                    &body,
+                    &trig,
+                    applied,
+                    &wind_at(ds, t),
+                    omega_r,
+                );
+                let mut f = |tt: f64, y: &[f64; 12]| -> [f64; 12] {
+                    rigid_body_derivatives(plant, y, applied, &wind_at(ds, tt), omega_r)
+                };
+                rk4_step_from_k1(&mut f, t, &body, dt, &k1)
+            }
+            Some(aero) => {
+                // The air held over the step; the drag at every stage.
+                let air = aero
+                    .air
+                    .velocity_for_step(inertial_velocity_trig(&body, &trig), -body[2]);
+                let drag = &aero.drag;
+                let wind = drag.add_to(wind_at(ds, t), &trig, &body, &air);
+                let k1 = rigid_body_derivatives_trig(plant, &body, &trig, applied, &wind, omega_r);
+                let mut f = |tt: f64, y: &[f64; 12]| -> [f64; 12] {
+                    let tr = EulerTrig::of(y);
+                    let wind = drag.add_to(wind_at(ds, tt), &tr, y, &air);
+                    rigid_body_derivatives_trig(plant, y, &tr, applied, &wind, omega_r)
+                };
+                rk4_step_from_k1(&mut f, t, &body, dt, &k1)
+            }
         };
-        let next = rk4_step_from_k1(&mut f, t, &body, dt, &k1);
         a.state[..12].copy_from_slice(&next);
         if !within_bounds(&a.state, &sim.bounds)
             && let Some(fail) = check_state(&a.state, &sim.bounds, t + dt)
@@ -329,6 +405,9 @@ fn integrate_agent(
         for x in &mut a.state[12..16] {
             *x += 0.0; // as RK4 of a zero derivative does to −0.0
         }
+        if let Some(s) = a.sensors.as_deref_mut() {
+            s.tick(&a.state, &mut a.trig);
+        }
         return None;
     }
     let prev = a.state;
@@ -338,6 +417,12 @@ fn integrate_agent(
     let vehicle = &a.vehicle;
     let lag = vehicle.motor_tau;
     a.trig = None;
+    // The air held over the step, with the drag coefficients.
+    let air = a.aero.as_deref_mut().map(|ae| {
+        let tr = EulerTrig::of(&prev);
+        let v = inertial_velocity_trig(&prev, &tr);
+        (ae.drag, ae.air.velocity_for_step(v, -prev[2]))
+    });
     let mut f = |tt: f64, y: &AgentState| -> AgentState {
         let wind = wind_at(ds, tt);
         let mut body = [0.0; 12];
@@ -355,7 +440,14 @@ fn integrate_agent(
             }
             None => (applied, cmd),
         };
-        let d = rigid_body_derivatives(&plant, &body, &w, &wind, net_speed(&omega));
+        let d = match &air {
+            None => rigid_body_derivatives(&plant, &body, &w, &wind, net_speed(&omega)),
+            Some((drag, av)) => {
+                let tr = EulerTrig::of(&body);
+                let wind = drag.add_to(wind, &tr, &body, av);
+                rigid_body_derivatives_trig(&plant, &body, &tr, &w, &wind, net_speed(&omega))
+            }
+        };
         let mut out = [0.0; 16];
         out[..12].copy_from_slice(&d);
         if let Some(tau) = lag {
@@ -385,6 +477,9 @@ fn integrate_agent(
     if let Some(fail) = check_state(&a.state, &sim.bounds, t + dt) {
         a.state = prev;
         return Some(Failure { t, ..fail });
+    }
+    if let Some(s) = a.sensors.as_deref_mut() {
+        s.tick(&a.state, &mut a.trig);
     }
     None
 }
@@ -433,6 +528,12 @@ impl<S: TraceSink> Simulation<S> {
                 h_adapt: sc.sim.dt,
                 trig: None,
                 zero_offsets: a.offsets.is_zero(),
+                aero: Aero::new(&a.vehicle, a.air.as_ref(), sc.sim.dt, sc.sim.seed, &a.id)
+                    .map(Box::new),
+                sensors: a
+                    .sensors
+                    .as_ref()
+                    .map(|s| Box::new(Sensors::new(s, sc.sim.dt, sc.sim.seed, &a.id, &state))),
             });
         }
         let ids: Vec<String> = sc.agents.iter().map(|a| a.id.clone()).collect();
@@ -453,6 +554,11 @@ impl<S: TraceSink> Simulation<S> {
             });
         let n = agents.len();
         let recording = sink.enabled();
+        let truth = if agents.iter().any(|a| a.sensors.is_some()) {
+            vec![ChannelSample::default(); n]
+        } else {
+            Vec::new()
+        };
         let mut sim = Simulation {
             team: vec![ChannelSample::default(); n],
             graph_idx: 0,
@@ -475,6 +581,7 @@ impl<S: TraceSink> Simulation<S> {
             sc,
             par: None,
             fused_failure: None,
+            truth,
         };
         sim.reset_controllers();
         Ok(sim)
@@ -492,12 +599,10 @@ impl<S: TraceSink> Simulation<S> {
         let graph = self.sc.graphs.get(self.graph_idx).map(|g| &g.1);
         let a = &mut self.agents[i];
         let view = TeamView::new(i, &self.team, graph, self.sc.leader, self.sc.formation_law);
-        let own = OwnView {
-            t,
-            state: &a.state,
-            att: [a.state[3], a.state[4], a.state[5]],
-            psi_sin_cos: crate::math::sin_cos(a.state[5]),
-        };
+        let psi = a.state[5];
+        let own = own_view(&a.state, a.sensors.as_deref(), t, || {
+            crate::math::sin_cos(psi)
+        });
         a.ctrl.reset(&view, &own);
     }
 
@@ -688,6 +793,7 @@ impl<S: TraceSink> Simulation<S> {
                 None => 0.0,
             };
             par.snapshot(&mut self.agents, &mut self.team, &self.sc, heading, t);
+            self.fill_truth();
             return;
         }
         for (i, a) in self.agents.iter_mut().enumerate() {
@@ -706,6 +812,23 @@ impl<S: TraceSink> Simulation<S> {
                 [0.0; 4]
             } else {
                 a.offsets.eval(t, heading)
+            };
+        }
+        self.fill_truth();
+    }
+
+    /// With sensors, the true channels of every agent beside the snapshot
+    /// just taken (same offsets), for the metrics: the consensus errors,
+    /// the OPI and the separation are those of the true states.
+    fn fill_truth(&mut self) {
+        if self.truth.is_empty() {
+            return;
+        }
+        for ((tr, a), m) in self.truth.iter_mut().zip(&self.agents).zip(&self.team) {
+            let trig = a.trig.unwrap_or_else(|| EulerTrig::of(&a.state));
+            *tr = ChannelSample {
+                rho: m.rho,
+                ..channel_sample(&a.state, &trig)
             };
         }
     }
@@ -750,9 +873,14 @@ impl<S: TraceSink> Simulation<S> {
             }
         }
         self.control_samples += 1;
+        let truth = if self.truth.is_empty() {
+            &self.team
+        } else {
+            &self.truth
+        };
         match &self.par {
-            Some(par) => self.metrics.sample_on(t, &self.team, Some(par.executor())),
-            None => self.metrics.sample(t, &self.team),
+            Some(par) => self.metrics.sample_on(t, truth, Some(par.executor())),
+            None => self.metrics.sample(t, truth),
         }
         integrated
     }
@@ -819,7 +947,12 @@ impl<S: TraceSink> Simulation<S> {
         let t_end = self.time();
         if self.failure.is_none() && self.trace_error.is_none() {
             self.snapshot(t_end);
-            self.metrics.sample(t_end, &self.team);
+            let truth = if self.truth.is_empty() {
+                &self.team
+            } else {
+                &self.truth
+            };
+            self.metrics.sample(t_end, truth);
             // The final state is always the last row, also when t_final is
             // not a multiple of record_every.
             self.record(t_end, true);
