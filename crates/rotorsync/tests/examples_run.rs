@@ -33,6 +33,8 @@ const EXPECTED: &[&str] = &[
     "swarm_grid",
     "swarm_gather",
     "swarm_1000",
+    "gust_hover",
+    "noisy_sensors",
 ];
 
 /// Examples run only up to a time of their own (to keep this test short),
@@ -153,6 +155,10 @@ fn what_it_shows(name: &str, out: &Outcome) -> Result<(), String> {
         // plus the leader's broadcast: every channel in consensus by 18 s
         // and still at 20 s (x at 15.8 s when this was written).
         "swarm_1000" => in_consensus_by(out, 18.0),
+        // The paper's consensus under IMU-grade attitude and rates and a
+        // noisy position fix: every channel in consensus by 4.5 s (x at
+        // 3.8 s when this was written), measured on the true states.
+        "noisy_sensors" => in_consensus_by(out, 4.5),
         _ => Ok(()),
     }
 }
