@@ -18,6 +18,9 @@
 //! start-up allocations (thread-locals, first steals) happen while they
 //! start, not per step.
 //!
+//! Also the consensus run with sensors, drag and turbulence on
+//! (`sensors_wind`).
+//!
 //! A plain `harness = false` program: it prints the counts and exits with an
 //! error when a run allocates per step.
 
@@ -173,8 +176,15 @@ fn main() {
         ..swarm::Swarm::default()
     }
     .toml();
+    // The consensus run with sensors (noise, bias walks, held samples),
+    // airframe drag and Dryden turbulence on every agent.
+    let imperfect = format!(
+        "{}\n[vehicle]\ndrag_linear = 0.1\ndrag_quadratic = 0.01\n[wind]\nmean = [2.0, 1.0, 0.0]\nw20 = 5.0\n",
+        include_str!("../../../scenarios/examples/noisy_sensors.toml")
+    );
     let mut runs: Vec<(&str, &str, Threads)> =
         cases.iter().map(|&(n, t)| (n, t, Threads::One)).collect();
+    runs.push(("sensors_wind", &imperfect, Threads::One));
     let pool = Arc::new(
         rayon::ThreadPoolBuilder::new()
             .num_threads(2)

@@ -97,7 +97,7 @@ impl Normals {
 
     /// The next standard normal deviate.
     #[inline]
-    pub fn next(&mut self) -> f64 {
+    pub fn draw(&mut self) -> f64 {
         match self.spare.take() {
             Some(x) => x,
             None => {
@@ -155,7 +155,7 @@ mod tests {
         let mut prev = 0.0;
         let mut inside = 0usize;
         for _ in 0..count {
-            let x = n.next();
+            let x = n.draw();
             s1 += x;
             s2 += x * x;
             s4 += x * x * x * x;

@@ -220,19 +220,17 @@ impl Channel {
     #[inline]
     fn measure(&mut self, x: [f64; 3]) {
         if self.noisy {
-            for k in 0..3 {
-                self.held[k] = x[k] + self.bias[k] + self.sigma[k] * self.normals.next();
+            for (k, h) in self.held.iter_mut().enumerate() {
+                *h = x[k] + self.bias[k] + self.sigma[k] * self.normals.draw();
             }
         } else if self.walks {
-            for k in 0..3 {
-                self.held[k] = x[k] + self.bias[k];
-            }
+            self.held = std::array::from_fn(|k| x[k] + self.bias[k]);
         } else {
             self.held = x;
         }
         if self.walks {
-            for k in 0..3 {
-                self.bias[k] += self.walk[k] * self.normals.next();
+            for (b, w) in self.bias.iter_mut().zip(self.walk) {
+                *b += w * self.normals.draw();
             }
         }
     }

@@ -285,11 +285,11 @@ impl Dryden {
     /// stationary distribution.
     pub fn new(params: DrydenParams, mean: [f64; 3], dt: f64, stream: Stream) -> Self {
         let mut normals = Normals::new(stream);
-        let u = normals.next();
+        let u = normals.draw();
         let c = std::f64::consts::FRAC_1_SQRT_2;
         let mut stationary = || {
-            let n1 = normals.next();
-            let n2 = normals.next();
+            let n1 = normals.draw();
+            let n2 = normals.draw();
             [n1, c * n1 + c * n2]
         };
         let v = stationary();
@@ -357,11 +357,11 @@ impl Dryden {
         let gw = sig[2] * SecondOrder::output(self.w);
         // The order of the draws is fixed: u, v (two), w (two).
         let n = &mut self.normals;
-        let nu = n.next();
+        let nu = n.draw();
         self.u = self.uv.phi * self.u + self.uv.l11 * nu;
-        let (a, b) = (n.next(), n.next());
+        let (a, b) = (n.draw(), n.draw());
         self.v = self.uv.advance(self.v, a, b);
-        let (a, b) = (n.next(), n.next());
+        let (a, b) = (n.draw(), n.draw());
         self.w = self.wz.advance(self.w, a, b);
         let (s, c) = self.heading;
         [c * gu - s * gv, s * gu + c * gv, gw]
