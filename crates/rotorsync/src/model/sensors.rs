@@ -276,7 +276,15 @@ pub struct Measured {
 /// The sensors of one agent at run time.
 pub struct Sensors {
     channels: [Option<Channel>; 4],
+    /// The trigonometry of the held attitude sample (with an attitude
+    /// sensor; computed once per sample).
+    att_trig: EulerTrig,
     measured: Measured,
+}
+
+/// The trigonometry of the angles `a = [φ θ ψ]`.
+fn trig_of(a: [f64; 3]) -> EulerTrig {
+    EulerTrig::of(&[0.0, 0.0, 0.0, a[0], a[1], a[2]])
 }
 
 impl Sensors {
@@ -293,8 +301,10 @@ impl Sensors {
                 channels[k] = Some(c);
             }
         }
+        let att_trig = trig_of(channels[2].as_ref().map_or([0.0; 3], |c| c.held));
         Sensors {
             channels,
+            att_trig,
             measured: Measured::default(),
         }
     }
@@ -309,6 +319,9 @@ impl Sensors {
                 && c.due()
             {
                 c.measure(truth(q, state, trig));
+                if q == Quantity::Attitude {
+                    self.att_trig = trig_of(c.held);
+                }
             }
         }
     }
@@ -325,7 +338,7 @@ impl Sensors {
         let att = held(2);
         let rates = held(3).unwrap_or([s[9], s[10], s[11]]);
         let att_trig = match att {
-            Some(a) => EulerTrig::of(&[0.0, 0.0, 0.0, a[0], a[1], a[2]]),
+            Some(_) => self.att_trig,
             None => *trig,
         };
         let att = att.unwrap_or([s[3], s[4], s[5]]);
