@@ -14,6 +14,9 @@
 //! The parallel path too: an 80-agent swarm stepped on two threads (the
 //! simulation's crew, started by `set_threads` before the count).
 //!
+//! Also the consensus run with sensors, drag and turbulence on
+//! (`sensors_wind`).
+//!
 //! A plain `harness = false` program: it prints the counts and exits with an
 //! error when a run allocates per step.
 
@@ -157,8 +160,15 @@ fn main() {
         ..swarm::Swarm::default()
     }
     .toml();
+    // The consensus run with sensors (noise, bias walks, held samples),
+    // airframe drag and Dryden turbulence on every agent.
+    let imperfect = format!(
+        "{}\n[vehicle]\ndrag_linear = 0.1\ndrag_quadratic = 0.01\n[wind]\nmean = [2.0, 1.0, 0.0]\nw20 = 5.0\n",
+        include_str!("../../../scenarios/examples/noisy_sensors.toml")
+    );
     let mut runs: Vec<(&str, &str, Threads)> =
         cases.iter().map(|&(n, t)| (n, t, Threads::One)).collect();
+    runs.push(("sensors_wind", &imperfect, Threads::One));
     runs.push(("swarm_80 x2", &swarm, Threads::Two));
     let mut bad = Vec::new();
     for (name, text, threads) in runs {
