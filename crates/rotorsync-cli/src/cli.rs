@@ -11,6 +11,12 @@ pub struct Cli {
     /// The command.
     #[command(subcommand)]
     pub command: Command,
+    /// Raise (or lower) a budget checked before any work, NAME=VALUE,
+    /// repeatable: input_bytes, agents, edges, steps, agent_steps,
+    /// trace_values, pairs, population, generations, evaluations,
+    /// tune_agent_steps (defaults and meaning: docs/scenario.md, "Limits").
+    #[arg(long = "limit", value_name = "NAME=VALUE", global = true)]
+    pub limits: Vec<String>,
 }
 
 /// Commands.

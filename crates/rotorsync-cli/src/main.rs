@@ -12,8 +12,48 @@ fn main() {
     restore_sigpipe();
     let args = cli::Cli::parse();
     if let Err(e) = commands::dispatch(args) {
-        eprintln!("error: {e}");
+        eprintln!("error: {}", one_line(&e.to_string()));
         std::process::exit(e.exit_code());
+    }
+}
+
+/// Longest error message printed [characters]; past it, an ellipsis.
+const MAX_MESSAGE: usize = 1000;
+
+/// An error message as one line of bounded length, whatever text from the
+/// input it quotes: line breaks and tabs become spaces, numbers of more than
+/// 24 characters are written in exponent form, and the whole is cut at
+/// [`MAX_MESSAGE`] characters.
+fn one_line(msg: &str) -> String {
+    let words: Vec<String> = msg
+        .split([' ', '\n', '\r', '\t'])
+        .map(|w| {
+            let core = w.trim_end_matches([',', ';', ':', ')', '.']);
+            match core.parse::<f64>() {
+                Ok(v) if core.len() > 24 && v.is_finite() => {
+                    format!("{v:e}{}", &w[core.len()..])
+                }
+                _ => w.to_string(),
+            }
+        })
+        .collect();
+    let line = words.join(" ");
+    if line.chars().count() > MAX_MESSAGE {
+        let cut: String = line.chars().take(MAX_MESSAGE).collect();
+        format!("{cut}… (message cut)")
+    } else {
+        line
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn messages_are_one_short_line() {
+        let big = format!("got {}, then\nmore", "1".repeat(300));
+        assert_eq!(super::one_line(&big), "got 1.1111111111111111e299, then more");
+        let long = "x".repeat(5000);
+        assert!(super::one_line(&long).chars().count() < super::MAX_MESSAGE + 20);
     }
 }
 

@@ -17,6 +17,7 @@ pub mod control;
 pub mod formation;
 pub mod graph;
 pub mod integrate;
+pub mod limits;
 pub mod math;
 pub mod metrics;
 pub mod model;
@@ -28,5 +29,6 @@ pub mod sim;
 pub mod tune;
 
 pub use channel::{Channel, PerChannel};
+pub use limits::{Limit, Limits};
 pub use scenario::{Scenario, ScenarioError};
 pub use sim::{Outcome, Simulation, Trace};

@@ -9,11 +9,28 @@ mod tune;
 
 use crate::cli::{Cli, Command};
 use crate::error::{CliError, CliResult};
-use rotorsync::Scenario;
+use rotorsync::{Limit, Limits, Scenario};
 use std::path::Path;
+
+/// The budgets of this process: the defaults with the `--limit`s applied
+/// (set once by [`dispatch`]).
+static LIMITS: std::sync::OnceLock<Limits> = std::sync::OnceLock::new();
+
+/// The budgets in force (see [`rotorsync::limits`]).
+pub fn limits() -> &'static Limits {
+    LIMITS.get_or_init(Limits::default)
+}
 
 /// Runs the chosen command.
 pub fn dispatch(cli: Cli) -> CliResult {
+    let mut limits = Limits::default();
+    for a in &cli.limits {
+        limits
+            .apply(a)
+            .map_err(|e| CliError::Input(format!("--limit: {e}")))?;
+    }
+    // (Set once per process; a second dispatch keeps the first's limits.)
+    let _ = LIMITS.set(limits);
     match cli.command {
         Command::Run {
             scenario,
@@ -60,9 +77,51 @@ pub fn dispatch(cli: Cli) -> CliResult {
 }
 
 /// Reads a text file; a missing or unreadable file is an input error.
+/// Only regular files are read, and only up to the `input_bytes` limit:
+/// a device, a FIFO or a folder, or a larger file, is refused before
+/// reading.
 pub fn read_text(path: &Path) -> CliResult<String> {
-    std::fs::read_to_string(path)
-        .map_err(|e| CliError::Input(format!("{}: cannot read: {e}", path.display())))
+    read_input(path).map_err(|e| CliError::Input(format!("{}: {e}", path.display())))
+}
+
+/// The text of an input file, or why not (one line, without the path):
+/// not a regular file, larger than the `input_bytes` limit, unreadable, not
+/// UTF-8.
+pub fn read_input(path: &Path) -> Result<String, String> {
+    use std::io::Read;
+    let max = limits().get(Limit::InputBytes);
+    let meta = std::fs::metadata(path).map_err(|e| format!("cannot read: {e}"))?;
+    if !meta.is_file() {
+        let what = if meta.is_dir() {
+            "a folder"
+        } else {
+            "not a regular file (a device, FIFO or socket)"
+        };
+        return Err(format!("cannot read: {what}; give a file"));
+    }
+    let too_big = |n: u64| {
+        format!(
+            "cannot read: {n} bytes, over the limit of {max} bytes (raise it with --limit input_bytes=N)"
+        )
+    };
+    if meta.len() > max {
+        return Err(too_big(meta.len()));
+    }
+    let file = std::fs::File::open(path).map_err(|e| format!("cannot read: {e}"))?;
+    // The file may grow after the check: read one byte past the limit at most.
+    let mut bytes = Vec::new();
+    file.take(max.saturating_add(1))
+        .read_to_end(&mut bytes)
+        .map_err(|e| format!("cannot read: {e}"))?;
+    if bytes.len() as u64 > max {
+        return Err(too_big(bytes.len() as u64));
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        format!(
+            "cannot read: not UTF-8 text (byte {})",
+            e.utf8_error().valid_up_to()
+        )
+    })
 }
 
 /// Loads and validates a scenario file; errors name the file.
@@ -73,8 +132,49 @@ pub fn load_scenario(path: &Path) -> CliResult<Scenario> {
         .and_then(|s| s.to_str())
         .unwrap_or("scenario");
     let dir = path.parent().unwrap_or(Path::new(""));
-    Scenario::from_toml_str_with(&src, stem, &mut |f| {
-        std::fs::read_to_string(dir.join(f)).map_err(|e| e.to_string())
-    })
-    .map_err(|e| CliError::Input(format!("{}: {e}", path.display())))
+    Scenario::from_toml_str_limited(&src, stem, &mut |f| read_input(&dir.join(f)), limits())
+        .map_err(|e| CliError::Input(format!("{}: {e}", path.display())))
+}
+
+/// Checks, before any work, that `dir` can take the outputs: an existing
+/// folder in which a file can be created, or a path that can be created
+/// (its nearest existing ancestor is such a folder). Leaves nothing behind.
+pub fn check_out_dir(dir: &Path, flag: &str) -> CliResult {
+    let bad = |why: String| CliError::Input(format!("{flag} {}: {why}", dir.display()));
+    let mut at = dir;
+    let existing = loop {
+        match std::fs::metadata(at) {
+            Ok(m) if m.is_dir() => break at,
+            Ok(_) if at == dir => return Err(bad("is a file, not a folder".into())),
+            Ok(_) => {
+                return Err(bad(format!(
+                    "cannot be created: {} is a file",
+                    at.display()
+                )));
+            }
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                return Err(bad(format!("cannot be used: {e}")));
+            }
+            Err(_) => match at.parent() {
+                Some(p) if !p.as_os_str().is_empty() => at = p,
+                _ => break Path::new("."),
+            },
+        }
+    };
+    let probe = existing.join(format!(".rotorsync-probe-{}", std::process::id()));
+    match std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)
+    {
+        Ok(_) => {
+            let _ = std::fs::remove_file(&probe);
+            Ok(())
+        }
+        Err(e) if existing == dir => Err(bad(format!("cannot write in it: {e}"))),
+        Err(e) => Err(bad(format!(
+            "cannot be created in {}: {e}",
+            existing.display()
+        ))),
+    }
 }

@@ -430,6 +430,7 @@ pub fn reproduce(out: &Path, only: Option<&str>, list: bool, no_tune: bool) -> C
             v
         }
     };
+    super::check_out_dir(out, "--out")?;
     std::fs::create_dir_all(out)
         .map_err(|e| CliError::Other(format!("{}: cannot create: {e}", out.display())))?;
     let t_all = Instant::now();

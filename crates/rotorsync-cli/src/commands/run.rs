@@ -1,6 +1,6 @@
 //! `rotorsync run`.
 
-use super::load_scenario;
+use super::{check_out_dir, limits, load_scenario};
 use crate::cli::TraceFormat;
 use crate::error::{CliError, CliResult};
 use crate::output::swarm_plot::{self, PlotOptions, SwarmRecorder};
@@ -53,6 +53,26 @@ impl TraceArgs {
     }
 }
 
+/// The trace's rows × columns against the `trace_values` limit.
+fn trace_budget(sc: &Scenario, sel: &TraceSelection, path: &Path) -> CliResult {
+    let mut cells = 0usize;
+    sel.for_each_cell(sc.agents.len(), |_, _| cells += 1);
+    let every = (sc.sim.record_every as f64) * sel.every.max(1) as f64;
+    let rows = (sc.sim.steps as f64 / every).floor() + 2.0;
+    limits()
+        .check(
+            rotorsync::Limit::TraceValues,
+            rows * (cells as f64 + 1.0),
+            &format!(
+                "the trace ({} rows × {} columns)",
+                rotorsync::limits::num(rows),
+                cells + 1
+            ),
+            "sim.record_every, --trace-every, --trace-agents or --trace-columns, or use --no-trace",
+        )
+        .map_err(|e| CliError::Input(format!("{}: {e}", path.display())))
+}
+
 /// Runs one scenario on `threads` threads (all cores if `None`), streaming
 /// its trace to `out/trace.csv` (or `trace.parquet`), and writes the summary (and the figures
 /// of `view.plots` under `out/plots/`). A progress bar is shown on stderr
@@ -83,6 +103,12 @@ pub fn run(
         .map(|o| SwarmRecorder::new(&sc, o))
         .transpose()
         .map_err(CliError::Input)?;
+    if let Some(sel) = &selection {
+        trace_budget(&sc, sel, path)?;
+    }
+    // Every refusal before the folder is made: a refused run leaves nothing
+    // behind, and nothing is simulated for a folder that cannot take it.
+    check_out_dir(out, "--out")?;
     std::fs::create_dir_all(out)
         .map_err(|e| CliError::Other(format!("{}: cannot create: {e}", out.display())))?;
     let format = trace.as_ref().map_or(TraceFormat::Csv, |t| t.format);

@@ -10,7 +10,7 @@
 //! Outputs in DIR: `best.toml`, `history.csv`, `summary.json`,
 //! `convergence.png` / `.svg`. See `docs/tuning.md`.
 
-use super::read_text;
+use super::{check_out_dir, limits, read_input, read_text};
 use crate::error::{CliError, CliResult};
 use crate::output::{self, plot};
 use rotorsync::Channel;
@@ -149,10 +149,8 @@ pub fn load_problem(file: &Path) -> CliResult<TuningProblem> {
         .and_then(|s| s.to_str())
         .unwrap_or("tuning");
     let dir = base_dir(file);
-    TuningProblem::from_toml_str(&text, stem, |p| {
-        std::fs::read_to_string(dir.join(p)).map_err(|e| e.to_string())
-    })
-    .map_err(|e| input_error(file, e))
+    TuningProblem::from_toml_str_limited(&text, stem, |p| read_input(&dir.join(p)), limits())
+        .map_err(|e| input_error(file, e))
 }
 
 /// Reads the checkpoint in `dir` and continues its run; errors name the
@@ -212,6 +210,13 @@ fn effective_config(problem: &TuningProblem, opts: &TuneOptions) -> CliResult<Op
             opts.generations,
         )
         .map_err(|e| CliError::Input(format!("--optimizer: {e}")))?;
+    // The run's budget before anything is allocated for it.
+    problem.check_budget(&cfg).map_err(|e| {
+        CliError::Input(format!(
+            "--population/--generations: {e} (optimizer {})",
+            cfg.kind()
+        ))
+    })?;
     // Builds once to report bad overrides (population 1, …) as input errors.
     cfg.build(problem.dim(), 0, None).map_err(|e| {
         CliError::Input(format!(
@@ -339,12 +344,15 @@ pub fn run_tuning(file: &Path, opts: &TuneOptions) -> CliResult<TuningRun> {
             ));
         }
         (dir, false) => {
+            // Every refusal before the folder is made: a refused command
+            // leaves nothing behind.
+            let cfg = effective_config(&problem, opts)?;
             if let Some(dir) = dir {
+                check_out_dir(dir, "--out")?;
                 std::fs::create_dir_all(dir).map_err(|e| {
                     CliError::Other(format!("{}: cannot create: {e}", dir.display()))
                 })?;
             }
-            let cfg = effective_config(&problem, opts)?;
             let seed = opts.seed.unwrap_or(problem.seed);
             problem
                 .start(&cfg, seed)

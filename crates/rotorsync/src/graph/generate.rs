@@ -149,6 +149,19 @@ pub enum GenerateError {
 }
 
 impl Generator {
+    /// An upper bound on the number of edges [`Generator::edges`] makes for
+    /// `n` agents, known before any is made (checked against the scenario's
+    /// edge budget).
+    pub fn max_edges(&self, n: usize) -> f64 {
+        let n = n as f64;
+        match *self {
+            Generator::Chain | Generator::Ring | Generator::Star => n,
+            Generator::Complete => n * (n - 1.0).max(0.0),
+            Generator::Nearest { k, .. } | Generator::RandomIn { k, .. } => n * k as f64,
+            Generator::Grid { .. } => 4.0 * n,
+        }
+    }
+
     /// The edges of the graph of `n` agents rooted at `root` (`Some(leader)`:
     /// the leader receives nothing; `None`: a leaderless team rooted at agent
     /// 0). `positions` (one `[x, y, h]` per agent) is needed by

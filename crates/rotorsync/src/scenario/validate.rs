@@ -10,6 +10,7 @@ use crate::formation::{FormationFrame, FormationLaw, Offsets};
 use crate::graph::Digraph;
 use crate::graph::generate::{Generator, Generators, NearBy};
 use crate::integrate::{Dopri5Settings, IntegratorKind};
+use crate::limits::{Limit, Limits, excerpt, num};
 use crate::metrics::MetricsSettings;
 use crate::model::wind::{Disturbance, WindShape};
 use crate::model::{STATE_NAMES, Vehicle};
@@ -104,9 +105,23 @@ fn positive(field: &str, v: f64) -> Result<f64, ScenarioError> {
     } else {
         Err(ScenarioError::field(
             field,
-            format!("must be a positive number, got {v}"),
+            format!("must be a positive number, got {}", num(v)),
         ))
     }
+}
+
+/// A budget of `limits` checked for the field `field`.
+fn budget(
+    limits: &Limits,
+    limit: Limit,
+    asked: f64,
+    field: &str,
+    what: &str,
+    change: &str,
+) -> Result<(), ScenarioError> {
+    limits
+        .check(limit, asked, what, change)
+        .map_err(|r| ScenarioError::field(field, r))
 }
 
 fn steps_of(field: &str, period: f64, dt: f64) -> Result<usize, ScenarioError> {
@@ -114,7 +129,11 @@ fn steps_of(field: &str, period: f64, dt: f64) -> Result<usize, ScenarioError> {
     if n < 1.0 || ((n * dt - period).abs() > 1e-9 * period.max(1.0)) {
         return Err(ScenarioError::field(
             field,
-            format!("must be a whole multiple of dt = {dt}, got {period}"),
+            format!(
+                "must be a whole multiple of dt = {}, got {}",
+                num(dt),
+                num(period)
+            ),
         ));
     }
     Ok(n as usize)
@@ -204,13 +223,34 @@ impl Scenario {
         default_name: &str,
         read: &mut dyn FnMut(&str) -> Result<String, String>,
     ) -> Result<Scenario, ScenarioError> {
+        Self::from_toml_str_limited(src, default_name, read, &Limits::default())
+    }
+
+    /// As [`Scenario::from_toml_str_with`], with the budgets `limits`
+    /// (agents, edges, steps, agent-steps, pairs) checked before anything
+    /// they count is built.
+    pub fn from_toml_str_limited(
+        src: &str,
+        default_name: &str,
+        read: &mut dyn FnMut(&str) -> Result<String, String>,
+        limits: &Limits,
+    ) -> Result<Scenario, ScenarioError> {
         let mut table = super::parse_toml(src)?;
         super::files::inline_csv_layouts(&mut table, read)?;
-        Self::from_table(table, default_name)
+        Self::from_table_limited(table, default_name, limits)
     }
 
     /// Validates a parsed table (used by the tuner after rewriting values).
     pub fn from_table(table: toml::Table, default_name: &str) -> Result<Scenario, ScenarioError> {
+        Self::from_table_limited(table, default_name, &Limits::default())
+    }
+
+    /// As [`Scenario::from_table`], with the budgets `limits`.
+    pub fn from_table_limited(
+        table: toml::Table,
+        default_name: &str,
+        limits: &Limits,
+    ) -> Result<Scenario, ScenarioError> {
         if table.is_empty() {
             return Err(ScenarioError::field(
                 "",
@@ -218,16 +258,27 @@ impl Scenario {
             ));
         }
         let file: ScenarioFile = from_value(toml::Value::Table(table), "")?;
-        Self::from_file(file, default_name)
+        Self::from_file(file, default_name, limits)
     }
 
-    fn from_file(f: ScenarioFile, default_name: &str) -> Result<Scenario, ScenarioError> {
-        let sim = sim_settings(&f.sim)?;
-        let (mut agents, ids, leader) = agents(&f, &sim)?;
+    fn from_file(
+        f: ScenarioFile,
+        default_name: &str,
+        limits: &Limits,
+    ) -> Result<Scenario, ScenarioError> {
+        let sim = sim_settings(&f.sim, limits)?;
+        let (mut agents, ids, leader) = agents(&f, &sim, limits)?;
         disturbances(&f.disturbances, &ids, &mut agents)?;
-        let graphs = graphs(f.graph.as_ref(), &ids, &agents, leader)?;
+        let graphs = graphs(f.graph.as_ref(), &ids, &agents, leader, limits)?;
         let (formation_frame, formation_law) = formation(f.formation.as_ref());
-        let metrics = metrics(f.metrics.as_ref(), &agents, leader, &graphs, sim.t_final)?;
+        let metrics = metrics(
+            f.metrics.as_ref(),
+            &agents,
+            leader,
+            &graphs,
+            sim.t_final,
+            limits,
+        )?;
         Ok(Scenario {
             name: f.name.unwrap_or_else(|| default_name.to_string()),
             description: f.description.unwrap_or_default(),
@@ -243,15 +294,24 @@ impl Scenario {
 }
 
 /// `[sim]`: time base, control and trace periods, integrator, bounds.
-fn sim_settings(s: &schema::SimSection) -> Result<SimSettings, ScenarioError> {
+fn sim_settings(s: &schema::SimSection, limits: &Limits) -> Result<SimSettings, ScenarioError> {
     let dt = positive("sim.dt", s.dt)?;
     if !(s.t_final.is_finite() && s.t_final >= dt) {
         return Err(ScenarioError::field(
             "sim.t_final",
-            format!("must be at least dt = {dt}, got {}", s.t_final),
+            format!("must be at least dt = {}, got {}", num(dt), num(s.t_final)),
         ));
     }
-    let steps = ((s.t_final / dt) - 1e-9).ceil() as usize;
+    let steps = ((s.t_final / dt) - 1e-9).ceil();
+    budget(
+        limits,
+        Limit::Steps,
+        steps,
+        "sim.t_final",
+        &format!("t_final / dt = {} / {}", num(s.t_final), num(dt)),
+        "sim.t_final or sim.dt",
+    )?;
+    let steps = steps as usize;
     let control_every = match s.control_period {
         Some(p) => steps_of("sim.control_period", positive("sim.control_period", p)?, dt)?,
         None => 1,
@@ -341,6 +401,7 @@ fn consensus_gains(table: Option<&toml::Table>) -> Result<ConsensusGains, Scenar
 fn agents(
     f: &ScenarioFile,
     sim: &SimSettings,
+    limits: &Limits,
 ) -> Result<(Vec<AgentSpec>, AgentIds, Option<usize>), ScenarioError> {
     let (list, groups) = (&f.agents, &f.groups);
     if list.is_empty() && groups.is_empty() {
@@ -349,6 +410,27 @@ fn agents(
             "no agents: add at least one [[agents]] table",
         ));
     }
+    // The team's size and the run's work, before any agent is built.
+    let total = list.len() as f64 + groups.iter().map(|g| g.count as f64).sum::<f64>();
+    let field = if groups.is_empty() {
+        "agents".to_string()
+    } else {
+        format!("groups[{}].count", groups.len() - 1)
+    };
+    let change = if groups.is_empty() {
+        "the [[agents]] tables"
+    } else {
+        "the groups' count"
+    };
+    budget(limits, Limit::Agents, total, &field, "the team", change)?;
+    budget(
+        limits,
+        Limit::AgentSteps,
+        total * sim.steps as f64,
+        &field,
+        &format!("{} agents × {} steps", num(total), sim.steps),
+        "sim.t_final, sim.dt or the number of agents",
+    )?;
     let ctx = AgentContext {
         vehicle: vehicle(&Vehicle::paper(), &f.vehicle, "vehicle")?,
         gains: consensus_gains(f.consensus.as_ref())?,
@@ -459,16 +541,29 @@ fn group(
     Ok(out)
 }
 
-/// An id usable in trace columns and paths: non-empty, no '.', ',', spaces
-/// or quotes.
+/// Longest agent id [characters].
+pub const MAX_ID_LEN: usize = 64;
+
+/// An id usable in trace columns, metric paths, edges and file names: 1 to
+/// [`MAX_ID_LEN`] ASCII letters, digits, `_` and `-`.
 fn agent_id_form(id: &str, p: &str) -> Result<(), ScenarioError> {
-    if id.is_empty() || id.contains(['.', ',', ' ', '"']) {
-        return Err(ScenarioError::field(
-            format!("{p}.id"),
-            format!("`{id}` is not a usable id (non-empty, no '.', ',', spaces or quotes)"),
-        ));
-    }
-    Ok(())
+    let bad = id.chars().find(|c| !(c.is_ascii_alphanumeric() || *c == '_' || *c == '-'));
+    let reason = if id.is_empty() {
+        "is empty".to_string()
+    } else if let Some(c) = bad {
+        format!("has the character {c:?}")
+    } else if id.len() > MAX_ID_LEN {
+        format!("is {} characters long", id.len())
+    } else {
+        return Ok(());
+    };
+    Err(ScenarioError::field(
+        format!("{p}.id"),
+        format!(
+            "{:?} {reason}; an id is 1 to {MAX_ID_LEN} ASCII letters, digits, '_' or '-'",
+            excerpt(id, 40)
+        ),
+    ))
 }
 
 /// An agent's `id`, not used before.
@@ -615,7 +710,7 @@ fn disturbances(
         let Some(i) = ids.get(&d.agent) else {
             return Err(ScenarioError::field(
                 format!("{p}.agent"),
-                format!("no agent with id `{}`", d.agent),
+                format!("no agent with id {}", quoted(&d.agent)),
             ));
         };
         agents[i].disturbances.push(disturbance(d, &p)?);
@@ -666,6 +761,7 @@ fn graphs(
     ids: &AgentIds,
     agents: &[AgentSpec],
     leader: Option<usize>,
+    limits: &Limits,
 ) -> Result<Vec<(f64, Digraph)>, ScenarioError> {
     let has_followers = agents.iter().any(|a| a.role == Role::Follower);
     let graphs = match g {
@@ -675,6 +771,8 @@ fn graphs(
                 ids,
                 agents,
                 leader,
+                limits,
+                edges: std::cell::Cell::new(0.0),
             },
         )?,
         None if has_followers => {
@@ -734,6 +832,62 @@ struct GraphContext<'a> {
     ids: &'a AgentIds,
     agents: &'a [AgentSpec],
     leader: Option<usize>,
+    limits: &'a Limits,
+    /// Edges of the graphs built so far (the budget counts every graph).
+    edges: std::cell::Cell<f64>,
+}
+
+impl GraphContext<'_> {
+    /// Adds `more` edges to the count, checked against the edge budget.
+    fn add_edges(&self, more: f64, field: &str, what: &str) -> Result<(), ScenarioError> {
+        let total = self.edges.get() + more;
+        self.edges.set(total);
+        budget(
+            self.limits,
+            Limit::Edges,
+            total,
+            field,
+            what,
+            "the graph (fewer or sparser generators)",
+        )
+    }
+
+    /// `agent `id`` of agent `i`, for messages.
+    fn name(&self, i: usize) -> String {
+        self.agents
+            .get(i)
+            .map_or_else(|| format!("agent {i}"), |a| format!("`{}`", a.id))
+    }
+
+    /// A graph error with agents named by id.
+    fn graph_error(&self, e: crate::graph::GraphError) -> String {
+        use crate::graph::GraphError as E;
+        match e {
+            E::SelfLoop { agent } => format!(
+                "edge {} -> {} is a self loop; agents do not receive from themselves",
+                self.name(agent),
+                self.name(agent)
+            ),
+            E::InvalidWeight { from, to, weight } => format!(
+                "edge {} -> {} has weight {}; weights must be finite and non-negative",
+                self.name(from),
+                self.name(to),
+                num(weight)
+            ),
+            E::DuplicateEdge { from, to } => format!(
+                "edge {} -> {} is given more than once",
+                self.name(from),
+                self.name(to)
+            ),
+            other => other.to_string(),
+        }
+    }
+}
+
+/// An id (or any user string) quoted for a message: escaped onto one line
+/// and shortened.
+fn quoted(s: &str) -> String {
+    format!("`{}`", excerpt(&s.escape_debug().to_string(), 40))
 }
 
 /// One graph at path `field`: `edges` and/or `generate`, or `adjacency`.
@@ -762,15 +916,37 @@ fn build_graph(
                     format!("must be {n}×{n} for {n} agents, got {} rows", rows.len()),
                 ));
             }
-            Digraph::from_adjacency(rows)
-                .map_err(|e| ScenarioError::field(format!("{field}.adjacency"), e.to_string()))
+            let g = Digraph::from_adjacency(rows).map_err(|e| {
+                ScenarioError::field(format!("{field}.adjacency"), cx.graph_error(e))
+            })?;
+            cx.add_edges(
+                g.edge_count() as f64,
+                &format!("{field}.adjacency"),
+                "the graphs",
+            )?;
+            Ok(g)
         }
         (list, None, generator) => {
             let find = |id: &str, f: String| {
                 cx.ids
                     .get(id)
-                    .ok_or_else(|| ScenarioError::field(f, format!("unknown agent `{id}`")))
+                    .ok_or_else(|| ScenarioError::field(f, format!("unknown agent {}", quoted(id))))
             };
+            // The edges asked for, before any is made.
+            let written = list.as_ref().map_or(0, Vec::len) as f64;
+            let generated: f64 = generator
+                .iter()
+                .flat_map(|g| &g.0)
+                .map(|g| g.max_edges(n))
+                .sum();
+            cx.add_edges(
+                written + generated,
+                &format!(
+                    "{field}.{}",
+                    if generated > 0.0 { "generate" } else { "edges" }
+                ),
+                &format!("the graphs ({} agents)", n),
+            )?;
             // Generated edges first; a written edge between the same two
             // agents then sets that edge's weight.
             let mut triples = Vec::new();
@@ -823,7 +999,7 @@ fn build_graph(
                 }
             }
             Digraph::from_edges(n, &triples)
-                .map_err(|e| ScenarioError::field(format!("{field}.edges"), e.to_string()))
+                .map_err(|e| ScenarioError::field(format!("{field}.edges"), cx.graph_error(e)))
         }
     }
 }
@@ -866,13 +1042,63 @@ fn spanning_tree(
                 return Err(ScenarioError::field(
                     field,
                     format!(
-                        "leaderless graph at t = {t} has no directed spanning tree: consensus is impossible"
+                        "leaderless graph at t = {t} has no directed spanning tree: consensus is impossible: {}",
+                        disagreeing(g, agents)
                     ),
                 ));
             }
         }
     }
     Ok(())
+}
+
+/// The agents that cannot agree in a leaderless graph without a spanning
+/// tree: the source components of its condensation (groups that hear from
+/// no one outside themselves), each named by up to a few ids.
+fn disagreeing(g: &Digraph, agents: &[AgentSpec]) -> String {
+    const GROUPS: usize = 4;
+    const IDS: usize = 5;
+    let (comp, count) = g.strongly_connected_components();
+    let mut has_input = vec![false; count];
+    for (j, i, _) in g.edges() {
+        if comp[i] != comp[j] {
+            has_input[comp[i]] = true;
+        }
+    }
+    let mut members: Vec<Vec<usize>> = vec![Vec::new(); count];
+    for (i, &c) in comp.iter().enumerate() {
+        if !has_input[c] {
+            members[c].push(i);
+        }
+    }
+    let sources: Vec<&Vec<usize>> = members.iter().filter(|m| !m.is_empty()).collect();
+    let shown: Vec<String> = sources
+        .iter()
+        .take(GROUPS)
+        .map(|m| {
+            let mut s = m
+                .iter()
+                .take(IDS)
+                .map(|&i| agents[i].id.as_str())
+                .collect::<Vec<_>>()
+                .join(", ");
+            if m.len() > IDS {
+                s += &format!(" and {} more", m.len() - IDS);
+            }
+            format!("{{{s}}}")
+        })
+        .collect();
+    let more = sources.len().saturating_sub(GROUPS);
+    format!(
+        "{} groups hear from no one outside themselves and cannot agree: {}{} (add an edge from one to the others)",
+        sources.len(),
+        shown.join(", "),
+        if more > 0 {
+            format!(" and {more} more groups")
+        } else {
+            String::new()
+        }
+    )
 }
 
 /// `[formation]`: frame and law of the offsets.
@@ -888,6 +1114,7 @@ fn metrics(
     leader: Option<usize>,
     graphs: &[(f64, Digraph)],
     t_final: f64,
+    limits: &Limits,
 ) -> Result<MetricsSettings, ScenarioError> {
     use crate::metrics::PairMode;
     let ms = ms.cloned().unwrap_or_default();
@@ -902,14 +1129,18 @@ fn metrics(
             .collect(),
         _ => Vec::new(),
     };
+    let pair_count = crate::metrics::pair_count(pairs, &team, agents.len(), &edges);
+    budget(
+        limits,
+        Limit::Pairs,
+        pair_count as f64,
+        "metrics.pairs",
+        "the pair metrics",
+        "metrics.pairs (\"leader\" or \"edges\")",
+    )?;
     if let Some(w) = &ms.opi {
-        w.validate(crate::metrics::pair_count(
-            pairs,
-            &team,
-            agents.len(),
-            &edges,
-        ))
-        .map_err(|e| ScenarioError::field("metrics.opi", e.to_string()))?;
+        w.validate(pair_count)
+            .map_err(|e| ScenarioError::field("metrics.opi", e.to_string()))?;
     }
     let separation_radius = match ms.separation_radius {
         None => {

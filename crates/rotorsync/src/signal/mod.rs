@@ -50,9 +50,11 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use self::expr::Expr;
 use self::program::Program;
 
-/// A formula could not be parsed.
+/// A formula could not be parsed. Its message quotes the formula, or for a
+/// long one (more than [`FormulaError::QUOTED`] characters) an excerpt
+/// around the column, and its length.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-#[error("in formula {formula:?} at column {column}: {message}")]
+#[error("{}", self.describe())]
 pub struct FormulaError {
     /// The formula text as given.
     pub formula: String,
@@ -60,6 +62,25 @@ pub struct FormulaError {
     pub column: usize,
     /// What is wrong.
     pub message: String,
+}
+
+impl FormulaError {
+    /// Longest formula quoted whole in a message [characters].
+    pub const QUOTED: usize = 60;
+
+    fn describe(&self) -> String {
+        let n = self.formula.chars().count();
+        let quoted = crate::limits::excerpt_at(&self.formula, self.column, Self::QUOTED);
+        let length = if n > Self::QUOTED {
+            format!(" ({n} characters)")
+        } else {
+            String::new()
+        };
+        format!(
+            "in formula {quoted:?}{length} at column {}: {}",
+            self.column, self.message
+        )
+    }
 }
 
 /// How [`Formula::eval`] computes the value.
@@ -215,11 +236,23 @@ impl Visitor<'_> for FormulaVisitor {
     }
 
     fn visit_f64<E: de::Error>(self, v: f64) -> Result<Formula, E> {
+        if !v.is_finite() {
+            return Err(E::custom(format!("must be finite, got {v}")));
+        }
         Ok(Formula::constant(v))
     }
 
+    /// A formula that folds to a non-finite constant (`"1/0"`) is refused
+    /// like the number itself.
     fn visit_str<E: de::Error>(self, v: &str) -> Result<Formula, E> {
-        Formula::parse(v).map_err(E::custom)
+        let f = Formula::parse(v).map_err(E::custom)?;
+        match f.as_constant() {
+            Some(c) if !c.is_finite() => Err(E::custom(format!(
+                "formula {:?} is the constant {c}: must be finite",
+                crate::limits::excerpt(v, FormulaError::QUOTED)
+            ))),
+            _ => Ok(f),
+        }
     }
 }
 

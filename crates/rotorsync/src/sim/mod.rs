@@ -18,6 +18,7 @@
 
 mod par;
 pub mod trace;
+mod watch;
 
 pub use par::PARALLEL_MIN_AGENTS;
 
@@ -156,6 +157,10 @@ pub struct Simulation<S: TraceSink = NoTrace> {
     par: Option<par::Parallel>,
     /// The failure of a parallel integration done with the control update.
     fused_failure: Option<Failure>,
+    /// Formulas of t watched for non-finite values.
+    watch: watch::FormulaWatch,
+    /// A watched formula that was not finite at the last control instant.
+    formula_failure: Option<Failure>,
 }
 
 /// Whether a state passes every check of `Simulation::check` (the usual
@@ -475,7 +480,10 @@ impl<S: TraceSink> Simulation<S> {
             sc,
             par: None,
             fused_failure: None,
+            watch: watch::FormulaWatch::default(),
+            formula_failure: None,
         };
+        sim.watch = watch::FormulaWatch::new(&sim.sc);
         sim.reset_controllers();
         Ok(sim)
     }
@@ -506,6 +514,7 @@ impl<S: TraceSink> Simulation<S> {
     /// resets it: its team view is the last control instant's snapshot.
     pub fn set_controller(&mut self, i: usize, ctrl: Box<dyn Controller>) {
         self.agents[i].ctrl = AgentController::Custom(ctrl);
+        self.watch.forget_controller(i);
         self.reset_controller(i, self.time());
     }
 
@@ -749,6 +758,16 @@ impl<S: TraceSink> Simulation<S> {
                 self.metrics.demand(i, &d.demand, &d.omega_sq, d.feasible);
             }
         }
+        if !self.watch.is_empty() {
+            let agents = &self.agents;
+            self.formula_failure = self
+                .watch
+                .check(&self.sc, t, &self.team, |i| agents[i].ctrl.targets())
+                .map(|(i, f)| Failure {
+                    agent: self.ids[i].clone(),
+                    ..f
+                });
+        }
         self.control_samples += 1;
         match &self.par {
             Some(par) => self.metrics.sample_on(t, &self.team, Some(par.executor())),
@@ -849,7 +868,15 @@ impl<S: TraceSink> Simulation<S> {
             let recorded = self.recording && self.step.is_multiple_of(re);
             let mut integrated = false;
             if ce == 1 || self.step.is_multiple_of(ce) {
-                integrated = self.control(t, !recorded);
+                // (Watched formulas: control and integration apart, so that
+                // a formula's failure stops the run before the step.)
+                integrated = self.control(t, !recorded && self.watch.is_empty());
+            }
+            if let Some(f) = self.formula_failure.take() {
+                self.record(t, true);
+                self.failure = Some(f);
+                self.end();
+                return false;
             }
             if recorded {
                 self.record(t, false);

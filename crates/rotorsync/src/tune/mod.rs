@@ -31,6 +31,7 @@ pub use executor::{
 
 use crate::metrics::opi::OpiWeights;
 use crate::metrics::{MetricKey, Metrics};
+use crate::limits::{Limit, Limits, num};
 use crate::scenario::{ScenarioError, from_value, parse_toml, with_defaults};
 use crate::{Scenario, Simulation};
 use optim::OptimizerConfig;
@@ -323,6 +324,47 @@ pub struct TuningProblem {
     fingerprint: String,
     /// The objective's metric paths, resolved at load (one per term).
     metric_keys: Vec<MetricKey>,
+    /// The limits and the work of the costliest candidate.
+    run_budget: RunBudget,
+}
+
+/// What [`TuningProblem::check_budget`] checks an optimizer's settings
+/// against.
+#[derive(Clone, Debug)]
+struct RunBudget {
+    limits: Limits,
+    /// Agent-steps of the costliest candidate found at load.
+    work: f64,
+    /// Which candidate that is, for messages.
+    costliest: String,
+}
+
+impl RunBudget {
+    fn check(&self, cfg: &OptimizerConfig, dim: usize) -> Result<(), String> {
+        let l = &self.limits;
+        let (pop, gens) = (cfg.population_size(dim) as f64, cfg.max_generations(dim) as f64);
+        let change = "population or generations ([optimizer], --population, --generations)";
+        l.check(Limit::Population, pop, "the population", change)?;
+        l.check(Limit::Generations, gens, "the generations", change)?;
+        let evals = pop * gens;
+        l.check(
+            Limit::Evaluations,
+            evals,
+            &format!("{} × {} generations", num(pop), num(gens)),
+            change,
+        )?;
+        l.check(
+            Limit::TuneAgentSteps,
+            evals * self.work,
+            &format!(
+                "{} evaluations × {} agent-steps ({})",
+                num(evals),
+                num(self.work),
+                self.costliest
+            ),
+            "the population, the generations, or the bounds of the parameters that lengthen a run",
+        )
+    }
 }
 
 /// FNV-1a (64 bit) of a text, as 16 hex digits: an identity for checkpoints,
@@ -401,7 +443,28 @@ impl TuningProblem {
     ///
     /// # Errors
     /// [`TuneError`] naming the field and the reason, in one line.
-    pub fn from_toml_str<F>(src: &str, name: &str, mut load: F) -> Result<TuningProblem, TuneError>
+    pub fn from_toml_str<F>(src: &str, name: &str, load: F) -> Result<TuningProblem, TuneError>
+    where
+        F: FnMut(&str) -> Result<String, String>,
+    {
+        Self::from_toml_str_limited(src, name, load, &Limits::default())
+    }
+
+    /// As [`TuningProblem::from_toml_str`], with the budgets `limits`: the
+    /// base scenario's (agents, edges, steps, pairs), each candidate's, and
+    /// the run's (population, generations, evaluations, and the agent-steps
+    /// of the whole run at the costliest parameter bound), checked here for
+    /// the file's optimizer settings and by [`TuningProblem::check_budget`]
+    /// for overridden ones.
+    ///
+    /// # Errors
+    /// [`TuneError`] naming the field and the reason, in one line.
+    pub fn from_toml_str_limited<F>(
+        src: &str,
+        name: &str,
+        mut load: F,
+        limits: &Limits,
+    ) -> Result<TuningProblem, TuneError>
     where
         F: FnMut(&str) -> Result<String, String>,
     {
@@ -478,7 +541,7 @@ impl TuningProblem {
         if let Some(over) = &file.overrides {
             // The base file must be valid on its own: its errors name it.
             if let ScenarioSource::File(p) = &source {
-                Scenario::from_table(base.clone(), &base_name).map_err(|error| {
+                Scenario::from_table_limited(base.clone(), &base_name, limits).map_err(|error| {
                     TuneError::Base {
                         path: p.clone(),
                         error,
@@ -491,7 +554,7 @@ impl TuningProblem {
                 unreachable!("merging tables gives a table")
             };
             base = t;
-            Scenario::from_table(base.clone(), &base_name).map_err(|e| {
+            Scenario::from_table_limited(base.clone(), &base_name, limits).map_err(|e| {
                 ScenarioError::field(
                     "overrides",
                     format!("the base scenario with these overrides is invalid: {e}"),
@@ -499,7 +562,7 @@ impl TuningProblem {
             })?;
         }
         let base_scenario =
-            Scenario::from_table(base.clone(), &base_name).map_err(|error| match &source {
+            Scenario::from_table_limited(base.clone(), &base_name, limits).map_err(|error| match &source {
                 ScenarioSource::File(p) => TuneError::Base {
                     path: p.clone(),
                     error,
@@ -539,7 +602,7 @@ impl TuningProblem {
             let probe = p.value(0.5);
             path::set_number(&mut t, &p.path, probe)
                 .map_err(|r| ScenarioError::field(format!("{field}.path"), r))?;
-            Scenario::from_table(t, &base_name).map_err(|e| {
+            Scenario::from_table_limited(t, &base_name, limits).map_err(|e| {
                 ScenarioError::field(
                     format!("{field}.path"),
                     format!(
@@ -548,6 +611,38 @@ impl TuningProblem {
                     ),
                 )
             })?;
+        }
+
+        // The costliest candidate the bounds allow: each parameter at each
+        // bound (the others at the base), validated without the step
+        // budgets, its agent-steps counted; over a budget, refused here
+        // rather than by every candidate (or after hours of runs).
+        let mut unbounded = *limits;
+        unbounded.set(Limit::Steps, u64::MAX);
+        unbounded.set(Limit::AgentSteps, u64::MAX);
+        let work_of = |sc: &Scenario| sc.agents.len() as f64 * (sc.sim.t_final / sc.sim.dt).ceil();
+        let mut costliest = (work_of(&base_scenario), "the base scenario".to_string());
+        for (k, p) in file.parameters.iter().enumerate() {
+            for (end, u) in [("lower", 0.0), ("upper", 1.0)] {
+                let mut t = base.clone();
+                let v = p.value(u);
+                if path::set_number(&mut t, &p.path, v).is_err() {
+                    continue;
+                }
+                let Ok(sc) = Scenario::from_table_limited(t, &base_name, &unbounded) else {
+                    continue;
+                };
+                let field = format!("parameters[{k}].{end}");
+                let steps = (sc.sim.t_final / sc.sim.dt).ceil();
+                let what = format!("`{}` = {} (a candidate)", p.path, num(v));
+                limits
+                    .check(Limit::Steps, steps, &what, &field)
+                    .and_then(|()| limits.check(Limit::AgentSteps, work_of(&sc), &what, &field))
+                    .map_err(|r| ScenarioError::field(&field, r))?;
+                if work_of(&sc) > costliest.0 {
+                    costliest = (work_of(&sc), format!("`{}` at {field}", p.path));
+                }
+            }
         }
 
         // Objective.
@@ -634,6 +729,14 @@ impl TuningProblem {
             }
         }
         let dim = file.parameters.len();
+        let run_budget = RunBudget {
+            limits: *limits,
+            work: costliest.0,
+            costliest: costliest.1,
+        };
+        run_budget
+            .check(&optimizer, dim)
+            .map_err(|r| ScenarioError::field("optimizer", r))?;
         optimizer
             .build(dim, file.seed, None)
             .map_err(|e| ScenarioError::field("optimizer", e.to_string()))?;
@@ -657,7 +760,18 @@ impl TuningProblem {
             base_scenario,
             fingerprint,
             metric_keys,
+            run_budget,
         })
+    }
+
+    /// Checks the run budget of the optimizer settings `cfg` (population,
+    /// generations, evaluations, agent-steps of the whole run) against the
+    /// limits the problem was loaded with, before anything is allocated.
+    ///
+    /// # Errors
+    /// One line: what was asked, the limit, what to change.
+    pub fn check_budget(&self, cfg: &OptimizerConfig) -> Result<(), String> {
+        self.run_budget.check(cfg, self.dim())
     }
 
     /// Number of tuned parameters.
@@ -828,7 +942,7 @@ impl TuningProblem {
 
     fn evaluate_table(&self, table: toml::Table, values: Vec<f64>) -> Evaluation {
         let t_final = self.base_scenario.sim.t_final;
-        match Scenario::from_table(table, &self.base_name) {
+        match Scenario::from_table_limited(table, &self.base_name, &self.run_budget.limits) {
             Ok(sc) => self.evaluate_scenario(&sc, values),
             Err(e) => Evaluation {
                 objective: self.failure_penalty(t_final, 0.0),
