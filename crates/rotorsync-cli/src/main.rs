@@ -46,17 +46,6 @@ fn one_line(msg: &str) -> String {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn messages_are_one_short_line() {
-        let big = format!("got {}, then\nmore", "1".repeat(300));
-        assert_eq!(super::one_line(&big), "got 1.1111111111111111e299, then more");
-        let long = "x".repeat(5000);
-        assert!(super::one_line(&long).chars().count() < super::MAX_MESSAGE + 20);
-    }
-}
-
 /// Output piped into a reader that stops early (`rotorsync check FILE |
 /// head`) ends the process quietly, as for other command-line tools, instead
 /// of a panic of `println!` on the closed pipe: Rust programs ignore SIGPIPE
@@ -67,5 +56,19 @@ fn restore_sigpipe() {
     // setting a signal's disposition to its default has no other effect.
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn messages_are_one_short_line() {
+        let big = format!("got {}, then\nmore", "1".repeat(300));
+        assert_eq!(
+            super::one_line(&big),
+            "got 1.1111111111111111e299, then more"
+        );
+        let long = "x".repeat(5000);
+        assert!(super::one_line(&long).chars().count() < super::MAX_MESSAGE + 20);
     }
 }

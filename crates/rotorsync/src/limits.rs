@@ -277,7 +277,11 @@ mod tests {
         l.apply("agents = 7").unwrap();
         assert_eq!(l.get(Limit::Agents), 7);
         assert!(l.apply("steps").unwrap_err().contains("NAME=VALUE"));
-        assert!(l.apply("nope=1").unwrap_err().contains("unknown limit `nope`"));
+        assert!(
+            l.apply("nope=1")
+                .unwrap_err()
+                .contains("unknown limit `nope`")
+        );
         assert!(l.apply("steps=-1").unwrap_err().contains("whole number"));
         assert!(l.apply("steps=1.5").unwrap_err().contains("whole number"));
         assert!(l.apply("steps=nan").unwrap_err().contains("whole number"));
@@ -309,7 +313,10 @@ mod tests {
         assert_eq!(excerpt("abcdef", 3), "abc… (6 characters)");
         let long = "x".repeat(100) + "Y" + &"z".repeat(100);
         let e = excerpt_at(&long, 101, 20);
-        assert!(e.contains('Y') && e.starts_with('…') && e.ends_with('…'), "{e}");
+        assert!(
+            e.contains('Y') && e.starts_with('…') && e.ends_with('…'),
+            "{e}"
+        );
         assert!(e.chars().count() <= 22);
     }
 }

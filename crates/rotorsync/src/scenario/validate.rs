@@ -547,7 +547,9 @@ pub const MAX_ID_LEN: usize = 64;
 /// An id usable in trace columns, metric paths, edges and file names: 1 to
 /// [`MAX_ID_LEN`] ASCII letters, digits, `_` and `-`.
 fn agent_id_form(id: &str, p: &str) -> Result<(), ScenarioError> {
-    let bad = id.chars().find(|c| !(c.is_ascii_alphanumeric() || *c == '_' || *c == '-'));
+    let bad = id
+        .chars()
+        .find(|c| !(c.is_ascii_alphanumeric() || *c == '_' || *c == '-'));
     let reason = if id.is_empty() {
         "is empty".to_string()
     } else if let Some(c) = bad {

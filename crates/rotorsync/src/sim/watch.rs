@@ -23,6 +23,9 @@ const OFFSET_KEYS: [&str; 4] = [
     "formation.psi",
 ];
 
+/// A reference formula: the index of the target it sets, its key, itself.
+type Keyed = (usize, &'static str, Formula);
+
 /// What a run watches.
 #[derive(Debug, Default)]
 pub(super) struct FormulaWatch {
@@ -30,7 +33,7 @@ pub(super) struct FormulaWatch {
     offsets: Vec<usize>,
     /// The leader (with a leader controller whose references depend on t)
     /// and the keyed reference formulas, in the order of its targets.
-    leader: Option<(usize, Vec<(usize, &'static str, Formula)>)>,
+    leader: Option<(usize, Vec<Keyed>)>,
 }
 
 impl FormulaWatch {
@@ -105,7 +108,7 @@ impl FormulaWatch {
 
 /// The leader's references that depend on t, keyed, with the index of the
 /// target each sets (`[x, y, h, ψ]`).
-fn reference_formulas(c: &LeaderConfig) -> Vec<(usize, &'static str, Formula)> {
+fn reference_formulas(c: &LeaderConfig) -> Vec<Keyed> {
     let r = &c.references;
     let vertical = match (&r.altitude, &r.z) {
         (Some(h), _) => Some(("controller.references.altitude", h)),

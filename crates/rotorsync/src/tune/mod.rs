@@ -29,9 +29,9 @@ pub use executor::{
     ObserverError, Outcome, Plan, Report, RunState, Stop, evaluate_batch, settings_id,
 };
 
+use crate::limits::{Limit, Limits, num};
 use crate::metrics::opi::OpiWeights;
 use crate::metrics::{MetricKey, Metrics};
-use crate::limits::{Limit, Limits, num};
 use crate::scenario::{ScenarioError, from_value, parse_toml, with_defaults};
 use crate::{Scenario, Simulation};
 use optim::OptimizerConfig;
@@ -342,7 +342,10 @@ struct RunBudget {
 impl RunBudget {
     fn check(&self, cfg: &OptimizerConfig, dim: usize) -> Result<(), String> {
         let l = &self.limits;
-        let (pop, gens) = (cfg.population_size(dim) as f64, cfg.max_generations(dim) as f64);
+        let (pop, gens) = (
+            cfg.population_size(dim) as f64,
+            cfg.max_generations(dim) as f64,
+        );
         let change = "population or generations ([optimizer], --population, --generations)";
         l.check(Limit::Population, pop, "the population", change)?;
         l.check(Limit::Generations, gens, "the generations", change)?;
@@ -541,12 +544,12 @@ impl TuningProblem {
         if let Some(over) = &file.overrides {
             // The base file must be valid on its own: its errors name it.
             if let ScenarioSource::File(p) = &source {
-                Scenario::from_table_limited(base.clone(), &base_name, limits).map_err(|error| {
-                    TuneError::Base {
+                Scenario::from_table_limited(base.clone(), &base_name, limits).map_err(
+                    |error| TuneError::Base {
                         path: p.clone(),
                         error,
-                    }
-                })?;
+                    },
+                )?;
             }
             let mut v = toml::Value::Table(base);
             crate::scenario::merge_into(&mut v, &toml::Value::Table(over.clone()));
@@ -561,8 +564,8 @@ impl TuningProblem {
                 )
             })?;
         }
-        let base_scenario =
-            Scenario::from_table_limited(base.clone(), &base_name, limits).map_err(|error| match &source {
+        let base_scenario = Scenario::from_table_limited(base.clone(), &base_name, limits)
+            .map_err(|error| match &source {
                 ScenarioSource::File(p) => TuneError::Base {
                     path: p.clone(),
                     error,
