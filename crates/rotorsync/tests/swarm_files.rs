@@ -95,7 +95,7 @@ fn bad_group_and_generator_parameters_are_refused_with_the_field() {
         (
             r#"id = "F{i}""#,
             r#"id = "F {i}""#,
-            "field `groups[0].id`: `F 4` is not a usable id",
+            "field `groups[0].id`: \"F 4\" has the character ' '; an id is 1 to 64 ASCII letters",
         ),
         (
             "spacing = 1.0",

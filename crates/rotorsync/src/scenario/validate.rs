@@ -1073,7 +1073,9 @@ fn disagreeing(g: &Digraph, agents: &[AgentSpec]) -> String {
             members[c].push(i);
         }
     }
-    let sources: Vec<&Vec<usize>> = members.iter().filter(|m| !m.is_empty()).collect();
+    // In file order of their first agents.
+    let mut sources: Vec<&Vec<usize>> = members.iter().filter(|m| !m.is_empty()).collect();
+    sources.sort_by_key(|m| m[0]);
     let shown: Vec<String> = sources
         .iter()
         .take(GROUPS)
