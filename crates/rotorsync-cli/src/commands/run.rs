@@ -53,20 +53,18 @@ impl TraceArgs {
     }
 }
 
-/// The trace's rows × columns against the `trace_values` limit.
-fn trace_budget(sc: &Scenario, sel: &TraceSelection, path: &Path) -> CliResult {
-    let mut cells = 0usize;
-    sel.for_each_cell(sc.agents.len(), |_, _| cells += 1);
-    let every = (sc.sim.record_every as f64) * sel.every.max(1) as f64;
+/// Rows × `columns` of a series recorded every `every` trace rows (`what`)
+/// against the `trace_values` limit.
+fn trace_budget(sc: &Scenario, every: usize, columns: usize, what: &str, path: &Path) -> CliResult {
+    let every = (sc.sim.record_every as f64) * every.max(1) as f64;
     let rows = (sc.sim.steps as f64 / every).floor() + 2.0;
     limits()
         .check(
             rotorsync::Limit::TraceValues,
-            rows * (cells as f64 + 1.0),
+            rows * columns as f64,
             &format!(
-                "the trace ({} rows × {} columns)",
+                "{what} ({} rows × {columns} columns)",
                 rotorsync::limits::num(rows),
-                cells + 1
             ),
             "sim.record_every, --trace-every, --trace-agents or --trace-columns, or use --no-trace",
         )
@@ -104,7 +102,14 @@ pub fn run(
         .transpose()
         .map_err(CliError::Input)?;
     if let Some(sel) = &selection {
-        trace_budget(&sc, sel, path)?;
+        let mut cells = 0usize;
+        sel.for_each_cell(sc.agents.len(), |_, _| cells += 1);
+        trace_budget(&sc, sel.every, cells + 1, "the trace", path)?;
+    }
+    if view.plots.is_some() {
+        // The figures keep the time and the spread of four channels per
+        // trace row in memory.
+        trace_budget(&sc, 1, 5, "the plots' series", path)?;
     }
     // Every refusal before the folder is made: a refused run leaves nothing
     // behind, and nothing is simulated for a folder that cannot take it.

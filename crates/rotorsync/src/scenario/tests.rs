@@ -147,11 +147,11 @@ const MESSAGES: &[(&str, &str)] = &[
     ),
     (
         "$SIM[[agents]]\nid = \"a.b\"\n",
-        "field `agents[0].id`: `a.b` is not a usable id (non-empty, no '.', ',', spaces or quotes)",
+        "field `agents[0].id`: \"a.b\" has the character '.'; an id is 1 to 64 ASCII letters, digits, '_' or '-'",
     ),
     (
         "$SIM[[agents]]\nid = \"\"\n",
-        "field `agents[0].id`: `` is not a usable id (non-empty, no '.', ',', spaces or quotes)",
+        "field `agents[0].id`: \"\" is empty; an id is 1 to 64 ASCII letters, digits, '_' or '-'",
     ),
     (
         "$SIM[[agents]]\nid = \"a\"\n[[agents]]\nid = \"b\"\n[[agents]]\nid = \"a\"\n",
