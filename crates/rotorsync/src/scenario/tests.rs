@@ -347,15 +347,15 @@ const MESSAGES: &[(&str, &str)] = &[
     ),
     (
         "$SIM$L$F$G[graph]\nedges = [{ from = \"F\", to = \"F\" }]\n",
-        "field `graph.edges`: edge (1 -> 1) is a self loop; agents do not receive from themselves",
+        "field `graph.edges`: edge `F` -> `F` is a self loop; agents do not receive from themselves",
     ),
     (
         "$SIM$L$F$G[graph]\nedges = [{ from = \"L\", to = \"F\" }, { from = \"L\", to = \"G\" }, { from = \"L\", to = \"F\", weight = 2.0 }]\n",
-        "field `graph.edges`: edge (0 -> 1) is given more than once",
+        "field `graph.edges`: edge `L` -> `F` is given more than once",
     ),
     (
         "$SIM$L$F$G[graph]\nedges = [{ from = \"L\", to = \"F\", weight = -1.0 }]\n",
-        "field `graph.edges`: edge (0 -> 1) has weight -1; weights must be finite and non-negative",
+        "field `graph.edges`: edge `L` -> `F` has weight -1; weights must be finite and non-negative",
     ),
     (
         "$SIM$L$F$G[graph]\nedges = [{ from = \"L\", to = \"F\", w = 1.0 }]\n",
@@ -367,7 +367,7 @@ const MESSAGES: &[(&str, &str)] = &[
     ),
     (
         "$SIM$L$F$G[graph]\nadjacency = [[0, 0, 0], [1, 1, 0], [0, 1, 0]]\n",
-        "field `graph.adjacency`: adjacency row 1 has 1 on the diagonal; it must be 0 (no self loops)",
+        "field `graph.adjacency`: adjacency row 1 (agent `F`) has 1 on the diagonal; it must be 0 (no self loops)",
     ),
     (
         "$SIM$L$F$G[graph]\nadjacency = [[0, 0, 0], [1, 0], [0, 1, 0]]\n",
@@ -375,7 +375,7 @@ const MESSAGES: &[(&str, &str)] = &[
     ),
     (
         "$SIM$L$F$G[graph]\nadjacency = [[0, 0, 0], [1, 0, 0], [0, -1, 0]]\n",
-        "field `graph.adjacency`: matrix entry (2, 1) = -1 gives edge (1 -> 2) a weight that is negative or not finite",
+        "field `graph.adjacency`: matrix entry (2, 1) = -1 gives edge `F` -> `G` a weight that is negative or not finite",
     ),
     (
         "$SIM$L$F$G[graph]\nedges = [{ from = \"L\", to = \"F\" }]\n",
@@ -383,7 +383,7 @@ const MESSAGES: &[(&str, &str)] = &[
     ),
     (
         "$SIM$F$G[graph]\nedges = [{ from = \"F\", to = \"G\" }]\n[[agents]]\nid = \"H\"\ncontroller = { kind = \"follower\" }\n",
-        "field `graph`: leaderless graph at t = 0 has no directed spanning tree: consensus is impossible",
+        "field `graph`: leaderless graph at t = 0 has no directed spanning tree: consensus is impossible: 2 groups hear from no one outside themselves and cannot agree: {F}, {H} (add an edge from one to the others)",
     ),
     (
         "$SIM$F$G[graph]\nedges = [{ from = \"F\", to = \"G\" }, { from = \"G\", to = \"F\" }]\n",
@@ -391,7 +391,7 @@ const MESSAGES: &[(&str, &str)] = &[
     ),
     (
         "$SIM[[agents]]\nid = \"H\"\n$F$G[graph]\nedges = [{ from = \"F\", to = \"G\" }]\n",
-        "field `graph`: leaderless graph at t = 0 has no directed spanning tree: consensus is impossible",
+        "field `graph`: leaderless graph at t = 0 has no directed spanning tree: consensus is impossible: 2 groups hear from no one outside themselves and cannot agree: {H}, {F} (add an edge from one to the others)",
     ),
     (
         "$SIM$TEAM[[graph.schedule]]\nt = 0.0\nedges = []\n",
@@ -639,6 +639,7 @@ fn documented_defaults_are_the_codes() {
             ("rtol", num(dopri.rtol)),
             ("atol", num(dopri.atol)),
             ("bounds", text("see below")),
+            ("seed", num(0.0)),
         ],
     );
     check_table(

@@ -881,6 +881,17 @@ impl GraphContext<'_> {
                 self.name(from),
                 self.name(to)
             ),
+            E::NonZeroDiagonal { row, value } => format!(
+                "adjacency row {row} (agent {}) has {} on the diagonal; it must be 0 (no self loops)",
+                self.name(row),
+                num(value)
+            ),
+            E::InvalidEntry { row, col, value } => format!(
+                "matrix entry ({row}, {col}) = {} gives edge {} -> {} a weight that is negative or not finite",
+                num(value),
+                self.name(col),
+                self.name(row)
+            ),
             other => other.to_string(),
         }
     }
