@@ -19,6 +19,7 @@
 pub mod crew;
 mod par;
 pub mod trace;
+mod watch;
 
 pub use par::PARALLEL_MIN_AGENTS;
 
@@ -168,6 +169,10 @@ pub struct Simulation<S: TraceSink = NoTrace> {
     /// (which holds what each agent measured): what the metrics read.
     /// Empty without sensors (the metrics read the snapshot).
     truth: Vec<ChannelSample>,
+    /// Formulas of t watched for non-finite values.
+    watch: watch::FormulaWatch,
+    /// A watched formula that was not finite at the last control instant.
+    formula_failure: Option<Failure>,
 }
 
 /// Whether a state passes every check of `Simulation::check` (the usual
@@ -584,7 +589,10 @@ impl<S: TraceSink> Simulation<S> {
             par: None,
             fused_failure: None,
             truth,
+            watch: watch::FormulaWatch::default(),
+            formula_failure: None,
         };
+        sim.watch = watch::FormulaWatch::new(&sim.sc);
         sim.reset_controllers();
         Ok(sim)
     }
@@ -613,6 +621,7 @@ impl<S: TraceSink> Simulation<S> {
     /// resets it: its team view is the last control instant's snapshot.
     pub fn set_controller(&mut self, i: usize, ctrl: Box<dyn Controller>) {
         self.agents[i].ctrl = AgentController::Custom(ctrl);
+        self.watch.forget_controller(i);
         self.reset_controller(i, self.time());
     }
 
@@ -859,6 +868,7 @@ impl<S: TraceSink> Simulation<S> {
                 &self.truth
             };
             self.metrics.sample(t, truth);
+            self.watch_formulas(t);
             return false;
         };
         let inputs = par::TeamInputs {
@@ -891,7 +901,23 @@ impl<S: TraceSink> Simulation<S> {
                 self.metrics.sample(t, truth);
             }
         }
+        self.watch_formulas(t);
         and_integrate
+    }
+
+    /// The watched formulas at control instant t: the first non-finite one
+    /// (if any) into `formula_failure`.
+    fn watch_formulas(&mut self, t: f64) {
+        if !self.watch.is_empty() {
+            let agents = &self.agents;
+            self.formula_failure = self
+                .watch
+                .check(&self.sc, t, &self.team, |i| agents[i].ctrl.targets())
+                .map(|(i, f)| Failure {
+                    agent: self.ids[i].clone(),
+                    ..f
+                });
+        }
     }
 
     /// Hands one row at time t to the trace sink; stops the run if it fails.
@@ -991,7 +1017,15 @@ impl<S: TraceSink> Simulation<S> {
             let recorded = self.recording && self.step.is_multiple_of(re);
             let mut integrated = false;
             if ce == 1 || self.step.is_multiple_of(ce) {
-                integrated = self.control(t, !recorded);
+                // (Watched formulas: control and integration apart, so that
+                // a formula's failure stops the run before the step.)
+                integrated = self.control(t, !recorded && self.watch.is_empty());
+            }
+            if let Some(f) = self.formula_failure.take() {
+                self.record(t, true);
+                self.failure = Some(f);
+                self.end();
+                return false;
             }
             if recorded {
                 self.record(t, false);
