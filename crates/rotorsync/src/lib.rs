@@ -7,7 +7,8 @@
 //! Data flows one way: scenario file ([`scenario`]) → validated
 //! [`scenario::Scenario`] → [`sim::Simulation`] (plant [`model`], controllers
 //! [`control`], graph [`graph`], formations [`formation`], stepped by
-//! [`integrate`]) → trace and [`metrics`]. The tuner ([`tune`]) sits on top
+//! [`integrate`]; the links between agents [`network`]) → trace and
+//! [`metrics`]. The tuner ([`tune`]) sits on top
 //! and calls the simulation as a pure function `gains → objective`.
 //!
 //! The library does no IO beyond parsing text it is given.
@@ -20,6 +21,7 @@ pub mod integrate;
 pub mod math;
 pub mod metrics;
 pub mod model;
+pub mod network;
 pub mod paper;
 pub mod rng;
 pub mod scenario;

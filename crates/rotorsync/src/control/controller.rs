@@ -5,8 +5,9 @@
 //! The stepping loop knows nothing of the controllers' kinds: at each control
 //! instant it builds the two views and calls [`Controller::update`]. With the
 //! ideal network of the paper the team view is the true snapshot of the team;
-//! a network model can put what each receiver last got behind the same type
-//! without touching the controllers' arithmetic.
+//! with a `[network]` ([`crate::network`]) it is what each receiver holds of
+//! each in-neighbour ([`TeamView::with_received`]), behind the same type and
+//! through the same arithmetic.
 
 use super::ChannelSample;
 use crate::formation::FormationLaw;
@@ -16,6 +17,12 @@ use crate::model::{AgentState, Wrench};
 /// One agent's view of the team at a control instant: its own channel sample
 /// and those of its in-neighbours in the current communication graph, each
 /// with its adjacency weight `a_ij` (Eq. 5), and the leader's.
+///
+/// Without a network ([`TeamView::new`]) every sample is the exact snapshot.
+/// With one ([`TeamView::with_received`]) the in-neighbours' samples are the
+/// messages the agent holds, one per in-edge, and the own sample of the
+/// consensus differences ([`TeamView::consensus_own`]) follows the delay
+/// model; [`TeamView::own`] and [`TeamView::leader`] stay exact.
 #[derive(Clone, Copy, Debug)]
 pub struct TeamView<'a> {
     me: usize,
@@ -23,6 +30,11 @@ pub struct TeamView<'a> {
     graph: Option<&'a Digraph>,
     leader: Option<usize>,
     law: FormationLaw,
+    /// Where the in-neighbours' samples come from.
+    source: Source<'a>,
+    /// Per agent: the own sample of the consensus differences (`None`: the
+    /// agent's current sample).
+    consensus_own: Option<&'a [ChannelSample]>,
 }
 
 impl<'a> TeamView<'a> {
@@ -41,6 +53,31 @@ impl<'a> TeamView<'a> {
             graph,
             leader,
             law,
+            source: Source::Snapshot,
+            consensus_own: None,
+        }
+    }
+
+    /// The view through a network: `received[k]` is the sample held for the
+    /// edge at CSR position k of the view's graph (so `received` has at
+    /// least `graph.edge_count()` entries); `live[k]`, when given, whether
+    /// that edge counts (false: the held message is too old to use, and the
+    /// edge has weight 0); `consensus_own[i]`, when given, agent i's own
+    /// sample in its consensus differences (the `uniform` delay model: what
+    /// it broadcast, as delayed as the rest).
+    pub fn with_received(
+        self,
+        received: &'a [ChannelSample],
+        live: Option<&'a [bool]>,
+        consensus_own: Option<&'a [ChannelSample]>,
+    ) -> Self {
+        TeamView {
+            source: match live {
+                None => Source::Held(received),
+                Some(live) => Source::HeldLive(received, live),
+            },
+            consensus_own,
+            ..self
         }
     }
 
@@ -50,24 +87,48 @@ impl<'a> TeamView<'a> {
         self.me
     }
 
-    /// The viewing agent's own channels `[x, y, h, ψ]`, rates and offsets.
+    /// The viewing agent's own channels `[x, y, h, ψ]`, rates and offsets,
+    /// as it measures them now (its local feedback, e.g. the damping −k·q̇ᵢ
+    /// of Eq. 25).
     #[inline]
     pub fn own(&self) -> &'a ChannelSample {
         &self.team[self.me]
     }
 
-    /// What the agent receives: `(sample of j, a_ij)` for each in-neighbour
-    /// j in the current graph (allocation-free, in the graph's CSR order).
+    /// The viewing agent's own sample in its consensus differences
+    /// (qᵢ − ρᵢ) − (qⱼ − ρⱼ): [`TeamView::own`], except under the network's
+    /// `uniform` delay model, where it is the agent's own broadcast delayed
+    /// like its neighbours' (the classical x_i(t − τ) − x_j(t − τ)).
     #[inline]
-    pub fn in_neighbours(&self) -> impl Iterator<Item = (&'a ChannelSample, f64)> + 'a {
-        let (team, me) = (self.team, self.me);
-        self.graph
-            .into_iter()
-            .flat_map(move |g| g.neighbors_in(me))
-            .map(move |(j, a)| (&team[j], a))
+    pub fn consensus_own(&self) -> &'a ChannelSample {
+        match self.consensus_own {
+            Some(own) => &own[self.me],
+            None => &self.team[self.me],
+        }
     }
 
-    /// The leader's sample, if the team has a leader.
+    /// What the agent receives: `(sample of j, a_ij)` for each in-neighbour
+    /// j in the current graph (allocation-free, in the graph's CSR order):
+    /// j's exact sample, or with a network the message the agent holds
+    /// from j (with weight 0 when it is too old to use).
+    #[inline]
+    pub fn in_neighbours(&self) -> impl Iterator<Item = (&'a ChannelSample, f64)> + 'a {
+        let (team, source) = (self.team, self.source);
+        let (row, base) = match self.graph {
+            Some(g) => (g.in_slice(self.me), g.in_start(self.me)),
+            None => (&[][..], 0),
+        };
+        row.iter()
+            .enumerate()
+            .map(move |(k, &(j, a))| match source {
+                Source::Snapshot => (&team[j], a),
+                Source::Held(r) => (&r[base + k], a),
+                Source::HeldLive(r, live) => (&r[base + k], if live[base + k] { a } else { 0.0 }),
+            })
+    }
+
+    /// The leader's sample, if the team has a leader (exact, also with a
+    /// network: the followers use it for the consensus target in traces).
     #[inline]
     pub fn leader(&self) -> Option<&'a ChannelSample> {
         self.leader.map(|l| &self.team[l])
@@ -78,6 +139,17 @@ impl<'a> TeamView<'a> {
     pub fn law(&self) -> FormationLaw {
         self.law
     }
+}
+
+/// Where a [`TeamView`]'s in-neighbour samples come from.
+#[derive(Clone, Copy, Debug)]
+enum Source<'a> {
+    /// The exact snapshot, indexed by agent.
+    Snapshot,
+    /// A network's holds, indexed by CSR edge position.
+    Held(&'a [ChannelSample]),
+    /// Those, with whether each edge counts.
+    HeldLive(&'a [ChannelSample], &'a [bool]),
 }
 
 /// What a controller knows of its own vehicle at a control instant.

@@ -307,10 +307,11 @@ pub struct Follower {
 /// (printed law, summed over all j including i with ℓᵢᵢ = d_in(i)), and
 /// the rate term Σⱼ ℓᵢⱼ(q̇ᵢ − q̇ⱼ), over what i receives (Eqs. 26, 29, 32),
 /// and i's in-degree dᵢ = Σⱼ aᵢⱼ. Both sums are −(L·)ᵢ forms: negative
-/// feedback.
+/// feedback. The own sample qᵢ, q̇ᵢ, ρᵢ is [`TeamView::consensus_own`] (the
+/// current one but under a network's `uniform` delay model).
 #[inline]
 pub fn consensus_sums(view: &TeamView<'_>) -> ([f64; 4], [f64; 4], f64) {
-    let me = view.own();
+    let me = view.consensus_own();
     let law = view.law();
     let mut pos = [0.0; 4];
     let mut rate = [0.0; 4];

@@ -387,6 +387,18 @@ impl Digraph {
         &self.inn[self.offsets[i]..self.offsets[i + 1]]
     }
 
+    /// Position in the CSR edge list of agent `i`'s first in-edge: its
+    /// in-neighbours are the edges `in_start(i)..in_start(i) +
+    /// in_slice(i).len()`, in [`Digraph::edges`] order (per-edge data of a
+    /// graph, such as the network's received samples, is indexed so).
+    ///
+    /// # Panics
+    /// If `i >= len()`.
+    #[inline]
+    pub fn in_start(&self, i: usize) -> usize {
+        self.offsets[i]
+    }
+
     /// The agents that receive directly from `j` (edges `j → i`), sorted.
     ///
     /// # Panics

@@ -242,6 +242,10 @@ pub struct Metrics {
     pub demands: std::collections::BTreeMap<String, DemandMetrics>,
     /// Minimum separation and close approaches (null with fewer than two agents).
     pub separation: Option<SeparationMetric>,
+    /// Messages and the age of information (only with a `[network]`; left
+    /// out of `summary.json` without one).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub network: Option<crate::network::NetworkMetrics>,
 }
 
 fn empty_map_if_none<S: serde::Serializer>(
@@ -591,6 +595,7 @@ impl MetricsAccumulator {
             formation,
             demands,
             separation: self.separation.finish(ids),
+            network: None,
         }
     }
 }

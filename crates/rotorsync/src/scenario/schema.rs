@@ -43,6 +43,8 @@ pub struct ScenarioFile {
     pub formation: Option<FormationSection>,
     /// Metric settings.
     pub metrics: Option<MetricsSection>,
+    /// The network between agents (none: exact, instantaneous links).
+    pub network: Option<crate::network::NetworkSection>,
 }
 
 /// `[sim]`.

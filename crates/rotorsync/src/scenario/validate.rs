@@ -96,6 +96,8 @@ pub struct Scenario {
     pub formation_law: FormationLaw,
     /// Metric settings.
     pub metrics: MetricsSettings,
+    /// The network between agents (`None`: exact, instantaneous links).
+    pub network: Option<crate::network::NetworkSpec>,
 }
 
 fn positive(field: &str, v: f64) -> Result<f64, ScenarioError> {
@@ -228,6 +230,11 @@ impl Scenario {
         let graphs = graphs(f.graph.as_ref(), &ids, &agents, leader)?;
         let (formation_frame, formation_law) = formation(f.formation.as_ref());
         let metrics = metrics(f.metrics.as_ref(), &agents, leader, &graphs, sim.t_final)?;
+        let network = f
+            .network
+            .as_ref()
+            .map(|n| crate::network::validate(n, &sim, &agents, &graphs))
+            .transpose()?;
         Ok(Scenario {
             name: f.name.unwrap_or_else(|| default_name.to_string()),
             description: f.description.unwrap_or_default(),
@@ -238,6 +245,7 @@ impl Scenario {
             formation_frame,
             formation_law,
             metrics,
+            network,
         })
     }
 }

@@ -156,6 +156,8 @@ pub struct Simulation<S: TraceSink = NoTrace> {
     par: Option<par::Parallel>,
     /// The failure of a parallel integration done with the control update.
     fused_failure: Option<Failure>,
+    /// The network between agents (`None`: the exact snapshot).
+    network: Option<crate::network::Network>,
 }
 
 /// Whether a state passes every check of `Simulation::check` (the usual
@@ -453,6 +455,7 @@ impl<S: TraceSink> Simulation<S> {
             });
         let n = agents.len();
         let recording = sink.enabled();
+        let network = crate::network::Network::new(&sc);
         let mut sim = Simulation {
             team: vec![ChannelSample::default(); n],
             graph_idx: 0,
@@ -475,6 +478,7 @@ impl<S: TraceSink> Simulation<S> {
             sc,
             par: None,
             fused_failure: None,
+            network,
         };
         sim.reset_controllers();
         Ok(sim)
@@ -662,7 +666,14 @@ impl<S: TraceSink> Simulation<S> {
 
     /// The metrics so far.
     pub fn metrics(&self) -> Metrics {
-        self.metrics.finish(&self.ids, self.control_samples)
+        let mut m = self.metrics.finish(&self.ids, self.control_samples);
+        m.network = self.network.as_ref().map(|n| n.metrics(&self.ids));
+        m
+    }
+
+    /// The network between the agents (`None` without `[network]`).
+    pub fn network(&self) -> Option<&crate::network::Network> {
+        self.network.as_ref()
     }
 
     /// The outcome so far (final once [`Simulation::is_done`]).
@@ -726,7 +737,17 @@ impl<S: TraceSink> Simulation<S> {
         let graph = graphs.get(self.graph_idx).map(|g| &g.1);
         let (law, leader) = (self.sc.formation_law, self.sc.leader);
         let mut integrated = false;
-        if let Some(par) = &mut self.par {
+        if let Some(net) = &mut self.network {
+            let agents = &self.agents;
+            net.exchange(self.step, &self.team, self.graph_idx, |i| {
+                let s = &agents[i].state;
+                [s[0], s[1], -s[2]]
+            });
+        }
+        let net = self.network.as_ref();
+        // With a network the controllers run on this thread (their views
+        // read the network's holds); the integration stays parallel.
+        if let Some(par) = self.par.as_mut().filter(|_| net.is_none()) {
             let team = par::TeamInputs {
                 team: &self.team,
                 graph,
@@ -744,7 +765,10 @@ impl<S: TraceSink> Simulation<S> {
             par.fold_demands(&mut self.metrics);
         } else {
             for i in 0..self.agents.len() {
-                let view = TeamView::new(i, &self.team, graph, leader, law);
+                let mut view = TeamView::new(i, &self.team, graph, leader, law);
+                if let Some(net) = net {
+                    view = net.view(view);
+                }
                 let d = control_agent(&mut self.agents[i], &view, t);
                 self.metrics.demand(i, &d.demand, &d.omega_sq, d.feasible);
             }
