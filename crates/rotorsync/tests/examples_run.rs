@@ -33,6 +33,10 @@ const EXPECTED: &[&str] = &[
     "swarm_grid",
     "swarm_gather",
     "swarm_1000",
+    "network_lossy",
+    "network_delayed",
+    "network_event_triggered",
+    "network_range",
 ];
 
 /// Examples run only up to a time of their own (to keep this test short),
@@ -141,6 +145,23 @@ fn in_consensus_by(out: &Outcome, t: f64) -> Result<(), String> {
     Ok(())
 }
 
+/// The network metrics of a run with `[network]`.
+fn network(out: &Outcome) -> Result<&rotorsync::network::NetworkMetrics, String> {
+    out.metrics
+        .network
+        .as_ref()
+        .ok_or_else(|| "no network metrics".into())
+}
+
+/// `x` within `tol` of `want`.
+fn near(what: &str, x: f64, want: f64, tol: f64) -> Result<(), String> {
+    if (x - want).abs() <= tol {
+        Ok(())
+    } else {
+        Err(format!("{what} = {x}, expected {want} ± {tol}"))
+    }
+}
+
 /// What an example is there to show, beyond running without diverging.
 fn what_it_shows(name: &str, out: &Outcome) -> Result<(), String> {
     match name {
@@ -153,6 +174,68 @@ fn what_it_shows(name: &str, out: &Outcome) -> Result<(), String> {
         // plus the leader's broadcast: every channel in consensus by 18 s
         // and still at 20 s (x at 15.8 s when this was written).
         "swarm_1000" => in_consensus_by(out, 18.0),
+        // Consensus over lossy links: x and y within 4 s as in 4.1, the
+        // achieved loss rate that of the configuration (10 % Bernoulli on
+        // three links, 1/6 on the bursty one, plus the 2 s failure of
+        // L -> F1, 2 000 of its 10 000 messages).
+        "network_lossy" => {
+            in_consensus_by(out, 4.0)?;
+            let n = network(out)?;
+            let e = n.edges.as_ref().ok_or("no edge metrics")?;
+            // Of the messages the channel carried (a failure drops first).
+            let rate = |k: &str| {
+                let m = &e[k];
+                m.lost_channel as f64 / (m.sent - m.lost_link_down - m.in_flight) as f64
+            };
+            for k in ["L->F1", "L->F2", "F2->F1"] {
+                near(&format!("{k} loss"), rate(k), 0.1, 0.012)?;
+            }
+            near("F1->F2 loss", rate("F1->F2"), 1.0 / 6.0, 0.03)?;
+            if e["L->F1"].lost_link_down != 2000 {
+                return Err(format!("L->F1 down: {:?}", e["L->F1"]));
+            }
+            Ok(())
+        }
+        // Delayed links: nothing lost, the information used at most one
+        // period + jitter + the slow link's 40 ms old, the run as good as
+        // with ideal links (six_agents.toml: formation RMS error 0.042 m).
+        "network_delayed" => {
+            let n = network(out)?;
+            let max = n.age.max.ok_or("no age")?;
+            if n.lost != 0 || max > 0.01 + 0.001 + 0.04 + 1e-9 || n.stale == 0 {
+                return Err(format!("{n:?}"));
+            }
+            let f = out.metrics.formation.ok_or("no formation metric")?;
+            near("formation RMS error", f.rms_error, 0.042, 0.005)
+        }
+        // Event-triggered: far fewer broadcasts than the 6 × 20 000 of
+        // periodic broadcasting, every agent silent for at most its 0.5 s
+        // heartbeat, and the formation still kept.
+        "network_event_triggered" => {
+            let n = network(out)?;
+            if n.broadcasts > 6 * 20_000 / 50 || n.age.max.is_none_or(|a| a > 0.5 + 1e-9) {
+                return Err(format!("{n:?}"));
+            }
+            let f = out.metrics.formation.ok_or("no formation metric")?;
+            near("formation RMS error", f.rms_error, 0.044, 0.005)
+        }
+        // Range-limited: the leader's broadcast is lost beyond 8 m and its
+        // stale edges are left out; the team still holds the leader's
+        // altitude (a spread of 4 cm at the end; 0.97 m without max_age).
+        "network_range" => {
+            let n = network(out)?;
+            if n.lost_range == 0 || n.expired == 0 || n.age.max.is_none_or(|a| a > 0.2 + 1e-9) {
+                return Err(format!("{n:?}"));
+            }
+            let c = out
+                .metrics
+                .consensus_of(rotorsync::Channel::Altitude)
+                .ok_or("no consensus")?;
+            if c.final_spread > 0.1 {
+                return Err(format!("altitude spread {}", c.final_spread));
+            }
+            Ok(())
+        }
         _ => Ok(()),
     }
 }
