@@ -200,35 +200,87 @@ impl Latency {
     }
 
     /// One latency [s] from `rng` (not touched by a constant): inverse
-    /// transform of one uniform, so the result lies in `[min, max]`.
+    /// transform of one uniform, so the result lies in `[min, max]` (as
+    /// [`LatencySampler::sample`], which keeps the constants of the
+    /// transform).
     pub fn sample(&self, rng: Option<&mut Stream>) -> f64 {
-        if let Latency::Constant { value } = *self {
-            return value;
-        }
-        let Some(rng) = rng else {
-            // (A random latency always has its stream; the bound if not.)
-            return self.max();
-        };
-        let u = rng.uniform();
-        let x = match *self {
-            Latency::Constant { value } => value,
-            Latency::Uniform { min, max } => min + (max - min) * u,
+        LatencySampler::new(*self).sample(rng)
+    }
+}
+
+/// A [`Latency`] with the constants of its inverse transform worked out
+/// once (a link keeps one).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LatencySampler {
+    latency: Latency,
+    /// Normal: Φ at the ends of the window (mirrored to the lower tail
+    /// when the window lies above the mean); exponential: the kept mass
+    /// in `lo`.
+    lo: f64,
+    hi: f64,
+    /// Normal: −1 when mirrored, else 1.
+    sign: f64,
+}
+
+impl LatencySampler {
+    /// The sampler of `latency`.
+    pub fn new(latency: Latency) -> Self {
+        let (mut lo, mut hi, mut sign) = (0.0, 0.0, 1.0);
+        match latency {
             Latency::Normal { mean, sd, min, max } => {
                 let (a, b) = ((min - mean) / sd, (max - mean) / sd);
                 // Work in the tail nearer the window: mirror an upper window
                 // to the lower tail, where Φ keeps its precision.
-                let (lo, hi, sign) = if a > 0.0 { (-b, -a, -1.0) } else { (a, b, 1.0) };
-                let (pl, ph) = (normal_cdf(lo), normal_cdf(hi));
-                let p = (pl + u * (ph - pl)).clamp(f64::MIN_POSITIVE, 1.0 - f64::EPSILON);
-                mean + sign * sd * normal_quantile(p)
+                let (l, h) = if a > 0.0 {
+                    sign = -1.0;
+                    (-b, -a)
+                } else {
+                    (a, b)
+                };
+                (lo, hi) = (normal_cdf(l), normal_cdf(h));
             }
             Latency::Exponential { shift, mean, max } => {
-                let c = -(-(max - shift) / mean).exp_m1();
-                shift - mean * (-u * c).ln_1p()
+                lo = -(-(max - shift) / mean).exp_m1();
             }
+            _ => {}
+        }
+        LatencySampler {
+            latency,
+            lo,
+            hi,
+            sign,
+        }
+    }
+
+    /// The distribution.
+    pub fn latency(&self) -> &Latency {
+        &self.latency
+    }
+
+    /// One latency [s] from `rng` (not touched by a constant): inverse
+    /// transform of one uniform, so the result lies in `[min, max]`.
+    #[inline]
+    pub fn sample(&self, rng: Option<&mut Stream>) -> f64 {
+        if let Latency::Constant { value } = self.latency {
+            return value;
+        }
+        let Some(rng) = rng else {
+            // (A random latency always has its stream; the bound if not.)
+            return self.latency.max();
+        };
+        let u = rng.uniform();
+        let x = match self.latency {
+            Latency::Constant { value } => value,
+            Latency::Uniform { min, max } => min + (max - min) * u,
+            Latency::Normal { mean, sd, .. } => {
+                let p = (self.lo + u * (self.hi - self.lo))
+                    .clamp(f64::MIN_POSITIVE, 1.0 - f64::EPSILON);
+                mean + self.sign * sd * normal_quantile(p)
+            }
+            Latency::Exponential { shift, mean, .. } => shift - mean * (-u * self.lo).ln_1p(),
         };
         // Rounding must not leave the window (it bounds the messages in flight).
-        match *self {
+        match self.latency {
             Latency::Constant { .. } => x,
             Latency::Uniform { min, max } | Latency::Normal { min, max, .. } => x.clamp(min, max),
             Latency::Exponential { shift, max, .. } => x.clamp(shift, max),

@@ -107,7 +107,7 @@ mod tests;
 pub use config::{
     AgentNet, DelayModel, LinkSpec, NetworkSection, NetworkSpec, Phase, Trigger, validate,
 };
-pub use dist::{Latency, Loss};
+pub use dist::{Latency, LatencySampler, Loss};
 pub use metrics::{AgeMetric, AgentNetMetrics, EdgeNetMetrics, NetworkMetrics};
 
 use crate::control::{ChannelSample, TeamView};
@@ -184,7 +184,7 @@ pub(crate) struct Counts {
 struct Link {
     from: usize,
     to: usize,
-    latency: Latency,
+    latency: LatencySampler,
     lat_rng: Option<Box<Stream>>,
     loss: LossProcess,
     loss_rng: Option<Box<Stream>>,
@@ -275,7 +275,7 @@ impl Link {
         Link {
             from: spec.from,
             to: spec.to,
-            latency: spec.latency,
+            latency: LatencySampler::new(spec.latency),
             lat_rng: if spec.latency.is_random() {
                 stream("network.latency")
             } else {

@@ -44,7 +44,9 @@ fn latency_samples_have_the_configured_mean_and_variance() {
     let n = 200_000;
     for (k, l) in cases.iter().enumerate() {
         let mut rng = Stream::keyed(11, "network.latency", &format!("case{k}"));
-        let xs: Vec<f64> = (0..n).map(|_| l.sample(Some(&mut rng))).collect();
+        // The sampler a link keeps.
+        let sampler = LatencySampler::new(*l);
+        let xs: Vec<f64> = (0..n).map(|_| sampler.sample(Some(&mut rng))).collect();
         let (lo, hi) = match *l {
             Latency::Uniform { min, max } | Latency::Normal { min, max, .. } => (min, max),
             Latency::Exponential { shift, max, .. } => (shift, max),
