@@ -47,6 +47,8 @@ pub struct ScenarioFile {
     pub wind: Option<WindSection>,
     /// What every agent measures of itself.
     pub sensors: Option<SensorsSection>,
+    /// The network between agents (none: exact, instantaneous links).
+    pub network: Option<crate::network::NetworkSection>,
 }
 
 /// `[sim]`.

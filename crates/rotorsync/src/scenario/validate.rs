@@ -103,6 +103,8 @@ pub struct Scenario {
     pub formation_law: FormationLaw,
     /// Metric settings.
     pub metrics: MetricsSettings,
+    /// The network between agents (`None`: exact, instantaneous links).
+    pub network: Option<crate::network::NetworkSpec>,
 }
 
 fn positive(field: &str, v: f64) -> Result<f64, ScenarioError> {
@@ -293,6 +295,11 @@ impl Scenario {
             sim.t_final,
             limits,
         )?;
+        let network = f
+            .network
+            .as_ref()
+            .map(|n| crate::network::validate(n, &sim, &agents, &graphs))
+            .transpose()?;
         Ok(Scenario {
             name: f.name.unwrap_or_else(|| default_name.to_string()),
             description: f.description.unwrap_or_default(),
@@ -303,6 +310,7 @@ impl Scenario {
             formation_frame,
             formation_law,
             metrics,
+            network,
         })
     }
 }

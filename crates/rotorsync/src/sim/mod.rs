@@ -173,6 +173,8 @@ pub struct Simulation<S: TraceSink = NoTrace> {
     watch: watch::FormulaWatch,
     /// A watched formula that was not finite at the last control instant.
     formula_failure: Option<Failure>,
+    /// The network between agents (`None`: the exact snapshot).
+    network: Option<crate::network::Network>,
 }
 
 /// Whether a state passes every check of `Simulation::check` (the usual
@@ -566,6 +568,7 @@ impl<S: TraceSink> Simulation<S> {
         } else {
             Vec::new()
         };
+        let network = crate::network::Network::new(&sc);
         let mut sim = Simulation {
             team: vec![ChannelSample::default(); n],
             graph_idx: 0,
@@ -591,6 +594,7 @@ impl<S: TraceSink> Simulation<S> {
             truth,
             watch: watch::FormulaWatch::default(),
             formula_failure: None,
+            network,
         };
         sim.watch = watch::FormulaWatch::new(&sim.sc);
         sim.reset_controllers();
@@ -759,7 +763,14 @@ impl<S: TraceSink> Simulation<S> {
 
     /// The metrics so far.
     pub fn metrics(&self) -> Metrics {
-        self.metrics.finish(&self.ids, self.control_samples)
+        let mut m = self.metrics.finish(&self.ids, self.control_samples);
+        m.network = self.network.as_ref().map(|n| n.metrics(&self.ids));
+        m
+    }
+
+    /// The network between the agents (`None` without `[network]`).
+    pub fn network(&self) -> Option<&crate::network::Network> {
+        self.network.as_ref()
     }
 
     /// The outcome so far (final once [`Simulation::is_done`]).
@@ -847,7 +858,12 @@ impl<S: TraceSink> Simulation<S> {
     fn control(&mut self, t: f64, and_integrate: bool) -> bool {
         // With sensors the metrics read the true states (`truth`), not the
         // measured snapshot: they are then taken whole on the calling thread.
-        let split = self.par.is_some() && self.metrics.splits() && self.truth.is_empty();
+        // With a network the controllers run on the calling thread, and so
+        // do the metrics.
+        let split = self.par.is_some()
+            && self.metrics.splits()
+            && self.truth.is_empty()
+            && self.network.is_none();
         let extremes = self.snapshot(t, split);
         let graphs = &self.sc.graphs;
         while self.graph_idx + 1 < graphs.len() && t >= graphs[self.graph_idx + 1].0 {
@@ -856,9 +872,22 @@ impl<S: TraceSink> Simulation<S> {
         let graph = graphs.get(self.graph_idx).map(|g| &g.1);
         let (law, leader) = (self.sc.formation_law, self.sc.leader);
         self.control_samples += 1;
-        let Some(par) = &mut self.par else {
+        if let Some(net) = &mut self.network {
+            let agents = &self.agents;
+            net.exchange(self.step, &self.team, self.graph_idx, |i| {
+                let s = &agents[i].state;
+                [s[0], s[1], -s[2]]
+            });
+        }
+        let net = self.network.as_ref();
+        // With a network the controllers run on this thread (their views
+        // read the network's holds); the integration stays parallel.
+        let Some(par) = self.par.as_mut().filter(|_| net.is_none()) else {
             for i in 0..self.agents.len() {
-                let view = TeamView::new(i, &self.team, graph, leader, law);
+                let mut view = TeamView::new(i, &self.team, graph, leader, law);
+                if let Some(net) = net {
+                    view = net.view(view);
+                }
                 let d = control_agent(&mut self.agents[i], &view, t);
                 self.metrics.demand(i, &d.demand, &d.omega_sq, d.feasible);
             }
