@@ -63,11 +63,8 @@ fn restore_sigpipe() {
 mod tests {
     #[test]
     fn messages_are_one_short_line() {
-        let big = format!("got {}, then\nmore", "1".repeat(300));
-        assert_eq!(
-            super::one_line(&big),
-            "got 1.1111111111111111e299, then more"
-        );
+        let big = format!("got 1{}, then\nmore", "0".repeat(300));
+        assert_eq!(super::one_line(&big), "got 1e300, then more");
         let long = "x".repeat(5000);
         assert!(super::one_line(&long).chars().count() < super::MAX_MESSAGE + 20);
     }
