@@ -153,9 +153,7 @@ fn unbounded_step_counts_are_refused_at_load_naming_the_keys_and_the_limit() {
 #[test]
 fn tuning_budgets_are_refused_before_any_allocation_or_run() {
     let tmp = tempfile::tempdir().unwrap();
-    let tuning = format!(
-        "scenario = \"team.toml\"\n[[parameters]]\npath = \"consensus.K_x\"\nlower = 0.1\nupper = 10.0\n[optimizer]\nkind = \"ga\"\npopulation = 4\ngenerations = 1\n"
-    );
+    let tuning = "scenario = \"team.toml\"\n[[parameters]]\npath = \"consensus.K_x\"\nlower = 0.1\nupper = 10.0\n[optimizer]\nkind = \"ga\"\npopulation = 4\ngenerations = 1\n".to_string();
     write(tmp.path(), "team.toml", TEAM);
     let f = write(tmp.path(), "tune.toml", &tuning);
     let out = tmp.path().join("tuned");
