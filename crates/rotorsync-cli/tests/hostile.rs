@@ -578,3 +578,26 @@ fn output_folders_are_checked_before_any_work() {
     );
     assert!(!tmp.path().join("a").exists());
 }
+
+#[test]
+fn references_whose_derivative_grows_quadratically_are_refused_at_once() {
+    // 400 references of 250 factors: their derivatives (O(250²) nodes each)
+    // took 8 s to build for a 700 kB file, minutes for a 16 MiB one.
+    let product = vec!["sin(t)"; 250].join("*");
+    let mut text = TEAM.replace("t_final = 1.0", "t_final = 0.01");
+    for i in 0..200 {
+        text += &format!(
+            "[[agents]]\nid = \"S{i}\"\nrole = \"solo\"\n[agents.controller]\nkind = \"leader\"\nreferences = {{ x = \"{product}\", y = \"{product}\" }}\n"
+        );
+    }
+    let t0 = Instant::now();
+    refused(
+        &text,
+        &[
+            "field `agents[3].controller.references`",
+            "(1749 characters) at column 1: its time derivative",
+            "more than 20000: write it shorter",
+        ],
+    );
+    assert!(t0.elapsed() < Duration::from_secs(10), "{:?}", t0.elapsed());
+}

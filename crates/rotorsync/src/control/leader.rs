@@ -80,10 +80,10 @@ impl ReferenceSet {
             r.psi.clone().unwrap_or_else(zero),
         ];
         let rate = [
-            value[0].derivative(),
-            value[1].derivative(),
-            value[2].derivative(),
-            value[3].derivative(),
+            value[0].checked_derivative()?,
+            value[1].checked_derivative()?,
+            value[2].checked_derivative()?,
+            value[3].checked_derivative()?,
         ];
         Ok(ReferenceSet { value, rate })
     }

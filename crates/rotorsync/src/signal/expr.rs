@@ -270,6 +270,43 @@ impl Expr {
         }
     }
 
+    /// `(nodes of this tree, an upper bound on the nodes of its derivative
+    /// before simplification)`, in one pass and without building it: sums
+    /// and signs carry the derivatives of their operands, products,
+    /// quotients and functions copy their operands once or twice, powers,
+    /// `min`, `max`, `atan2` and `if` copy the whole node. Counted in `f64`
+    /// so that no formula can overflow it.
+    pub(super) fn derivative_bound(&self) -> (f64, f64) {
+        match self {
+            Expr::Num(_) | Expr::T => (1.0, 1.0),
+            Expr::Un(op, a) => {
+                let (sa, da) = a.derivative_bound();
+                let d = match op {
+                    Un::Neg => da + 1.0,
+                    Un::Sign | Un::Floor | Un::Ceil | Un::Step => 1.0,
+                    _ => da + 2.0 * sa + 8.0,
+                };
+                (sa + 1.0, d)
+            }
+            Expr::Bin(op, a, b) => {
+                let ((sa, da), (sb, db)) = (a.derivative_bound(), b.derivative_bound());
+                let s = sa + sb + 1.0;
+                let d = match op {
+                    Bin::Add | Bin::Sub => da + db + 1.0,
+                    Bin::Mul | Bin::Div => da + db + 2.0 * (sa + sb) + 5.0,
+                    Bin::Lt | Bin::Le | Bin::Gt | Bin::Ge | Bin::Eq | Bin::Ne | Bin::Pulse => 1.0,
+                    _ => da + db + 3.0 * s + 10.0,
+                };
+                (s, d)
+            }
+            Expr::If(c, a, b) => {
+                let (sc, _) = c.derivative_bound();
+                let ((sa, da), (sb, db)) = (a.derivative_bound(), b.derivative_bound());
+                (sc + sa + sb + 1.0, sc + da + db + 1.0)
+            }
+        }
+    }
+
     /// Rendering precedence of this node.
     fn prec(&self) -> u8 {
         match self {

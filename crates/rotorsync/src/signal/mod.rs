@@ -148,6 +148,34 @@ impl Formula {
         Formula::build(d.to_string(), d)
     }
 
+    /// Largest bound on a derivative's size that
+    /// [`Formula::checked_derivative`] builds [nodes].
+    pub const MAX_DERIVATIVE_NODES: f64 = 20_000.0;
+
+    /// [`Formula::derivative`], refused when its size (bounded in one pass
+    /// over the formula, before anything is built) could exceed
+    /// [`Formula::MAX_DERIVATIVE_NODES`]: a derivative can grow as the
+    /// square of its formula (a long product), so that a file of long
+    /// formulas would take minutes to load.
+    ///
+    /// # Errors
+    /// The formula, and how large its derivative could be.
+    pub fn checked_derivative(&self) -> Result<Formula, FormulaError> {
+        let (_, bound) = self.expr.derivative_bound();
+        if bound > Self::MAX_DERIVATIVE_NODES {
+            return Err(FormulaError {
+                formula: self.source.clone(),
+                column: 1,
+                message: format!(
+                    "its time derivative (the rate reference) could have up to {} terms, more than {}: write it shorter",
+                    crate::limits::num(bound),
+                    Self::MAX_DERIVATIVE_NODES
+                ),
+            });
+        }
+        Ok(self.derivative())
+    }
+
     /// The original text, or a rendering for constants and derivatives.
     pub fn source(&self) -> &str {
         &self.source

@@ -493,3 +493,46 @@ fn serde_toml_round_trip() {
         .map(|e| e.to_string());
     assert!(e.is_some_and(|e| e.contains("a number or a formula")));
 }
+
+/// Nodes of an expression tree.
+fn nodes(e: &super::expr::Expr) -> f64 {
+    use super::expr::Expr;
+    match e {
+        Expr::Num(_) | Expr::T => 1.0,
+        Expr::Un(_, a) => 1.0 + nodes(a),
+        Expr::Bin(_, a, b) => 1.0 + nodes(a) + nodes(b),
+        Expr::If(c, a, b) => 1.0 + nodes(c) + nodes(a) + nodes(b),
+    }
+}
+
+#[test]
+fn derivative_bound_holds_and_long_products_are_refused() {
+    let product = vec!["sin(t)"; 60].join("*");
+    for src in [
+        "t",
+        "3",
+        "cos(0.05*t) - 1",
+        "if(t >= 25, cos(0.01*pi*t), 1)",
+        "t^t^t",
+        "min(t*t, sin(t)) / max(exp(t), 2) + atan2(t, 1 + t)",
+        "sqrt(1 + t^2) * ln(2 + t) * tan(t) * acos(t/10) * pulse(t - 1, 2)",
+        "sign(t)*abs(t)*ramp(t-1)*u(t)*floor(t)*ceil(t)*log10(1+t)*asin(t/9)*atan(t)",
+        "sinh(t)/cosh(t) - tanh(t)^2",
+        product.as_str(),
+    ] {
+        let f = Formula::parse(src).unwrap();
+        let (size, bound) = f.expr.derivative_bound();
+        assert_eq!(size, nodes(&f.expr), "{src}");
+        let d = f.expr.derivative();
+        assert!(nodes(&d) <= bound, "{src}: {} > {bound}", nodes(&d));
+        assert_eq!(f.checked_derivative().unwrap(), f.derivative(), "{src}");
+    }
+    // A product of 250 factors: a derivative of O(250²) nodes, refused.
+    let long = vec!["sin(t)"; 250].join("*");
+    let e = Formula::parse(&long)
+        .unwrap()
+        .checked_derivative()
+        .unwrap_err();
+    assert!(e.to_string().contains("its time derivative"), "{e}");
+    assert!(e.to_string().len() < 300, "{e}");
+}
