@@ -21,10 +21,14 @@
 //! * [`slowest`] finds the slowest mode of a large graph without dense
 //!   matrices ([`Digraph::reduced_laplacian_slowest_mode`]) and bounds the
 //!   fastest ([`Digraph::gershgorin_bound`]).
+//! * [`delay`] gives the delay margins of the consensus channels: uniform
+//!   delay (per eigenvalue, continuous and sampled), neighbours' delay
+//!   (frequency sweep), bounds for large graphs.
 //!
 //! Scenario files give a graph as an edge list over agent ids or as an
 //! adjacency matrix ([`crate::scenario::schema::GraphSection`]).
 
+pub mod delay;
 pub mod generate;
 pub mod modes;
 pub mod reach;

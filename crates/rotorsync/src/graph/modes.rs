@@ -96,42 +96,24 @@ impl ModeModel {
     }
 
     /// Roots of `s² + (a + b·λ)·s + c·λ`, slowest (largest real part) first,
-    /// ties by imaginary part. Numerically stable: the coefficients are
-    /// scaled to unit size, the larger-magnitude root comes from
-    /// `−(p + sign·√(p² − 4q))/2` without cancellation, and the other from
-    /// the product of the roots `q`.
+    /// ties by imaginary part ([`quadratic_roots`]).
     pub fn roots(&self, lambda: Complex64) -> [Complex64; 2] {
-        let p = Complex64::new(self.a, 0.0) + lambda * self.b;
-        let q = lambda * self.c;
-        let scale = p.norm().max(q.norm().sqrt());
-        if scale == 0.0 || !scale.is_finite() {
-            // Both coefficients zero (double root at 0), or non-finite input.
-            let z = if scale == 0.0 {
-                Complex64::new(0.0, 0.0)
-            } else {
-                Complex64::new(f64::NAN, f64::NAN)
-            };
-            return [z, z];
+        quadratic_roots(
+            Complex64::new(self.a, 0.0) + lambda * self.b,
+            lambda * self.c,
+        )
+    }
+
+    /// The uniform-delay characteristic quasi-polynomial of one mode,
+    /// `s² + a·s + λ·(b·s + c)·e^{−sτ}`: the whole consensus term delayed, the
+    /// agent's own velocity damping `a` not ([`super::delay`]).
+    pub fn uniform_delay(&self) -> super::delay::DelayQuasiPolynomial {
+        super::delay::DelayQuasiPolynomial {
+            p1: self.a,
+            p0: 0.0,
+            q1: self.b,
+            q0: self.c,
         }
-        let (ps, qs) = (p / scale, q / scale / scale);
-        let mut d = (ps * ps - qs * 4.0).sqrt();
-        if (ps.conj() * d).re < 0.0 {
-            d = -d;
-        }
-        let big = -(ps + d) / 2.0;
-        // `d` is aligned with `ps`, so |big| ≥ |ps|/2; big = 0 only if ps = qs = 0.
-        let small = if big.norm() == 0.0 {
-            Complex64::new(0.0, 0.0)
-        } else {
-            qs / big
-        };
-        // `+ 0.0` turns a signed zero into +0.
-        let tidy = |z: Complex64| Complex64::new(z.re * scale + 0.0, z.im * scale + 0.0);
-        let mut r = [tidy(big), tidy(small)];
-        if r[1].re > r[0].re || (r[1].re == r[0].re && r[1].im > r[0].im) {
-            r.swap(0, 1);
-        }
-        r
     }
 
     /// Predicted mode for one eigenvalue λ.
@@ -205,6 +187,44 @@ impl ModeModel {
 /// `k·slope/K` (≈ 0.041 m for x at slope 0.01 with Table 7's gains).
 pub fn ramp_lag(k: f64, big_k: f64, slope: f64) -> f64 {
     k * slope / big_k
+}
+
+/// Roots of the complex quadratic `s² + p·s + q`, slowest (largest real
+/// part) first, ties by imaginary part. Numerically stable: the coefficients
+/// are scaled to unit size, the larger-magnitude root comes from
+/// `−(p + sign·√(p² − 4q))/2` without cancellation, and the other from the
+/// product of the roots `q`. Both NaN if a coefficient is not finite; a
+/// double root at 0 if both are zero.
+pub fn quadratic_roots(p: Complex64, q: Complex64) -> [Complex64; 2] {
+    let scale = p.norm().max(q.norm().sqrt());
+    if scale == 0.0 || !scale.is_finite() {
+        // Both coefficients zero (double root at 0), or non-finite input.
+        let z = if scale == 0.0 {
+            Complex64::new(0.0, 0.0)
+        } else {
+            Complex64::new(f64::NAN, f64::NAN)
+        };
+        return [z, z];
+    }
+    let (ps, qs) = (p / scale, q / scale / scale);
+    let mut d = (ps * ps - qs * 4.0).sqrt();
+    if (ps.conj() * d).re < 0.0 {
+        d = -d;
+    }
+    let big = -(ps + d) / 2.0;
+    // `d` is aligned with `ps`, so |big| ≥ |ps|/2; big = 0 only if ps = qs = 0.
+    let small = if big.norm() == 0.0 {
+        Complex64::new(0.0, 0.0)
+    } else {
+        qs / big
+    };
+    // `+ 0.0` turns a signed zero into +0.
+    let tidy = |z: Complex64| Complex64::new(z.re * scale + 0.0, z.im * scale + 0.0);
+    let mut r = [tidy(big), tidy(small)];
+    if r[1].re > r[0].re || (r[1].re == r[0].re && r[1].im > r[0].im) {
+        r.swap(0, 1);
+    }
+    r
 }
 
 #[cfg(test)]
