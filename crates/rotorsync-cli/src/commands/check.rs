@@ -12,9 +12,13 @@
 use super::load_scenario;
 use crate::error::{CliError, CliResult};
 use rotorsync::Channel;
-use rotorsync::control::ConsensusGains;
+use rotorsync::graph::delay::{
+    Analysis, DelayMargin, DelayMarginError, GraphDelayMargins, NeighboursMargins,
+    NeighboursMethod, SampledMargin, follower_channel_models, graph_delay_margins,
+    neighbours::SWEEP_MAX_FOLLOWERS,
+};
 use rotorsync::graph::{Complex64, Digraph, ModeModel, ModePrediction, SlowestOptions};
-use rotorsync::scenario::{AgentSpec, ControllerSpec, Role, Scenario};
+use rotorsync::scenario::{AgentSpec, Role, Scenario};
 use std::fmt::Write;
 use std::path::Path;
 
@@ -114,37 +118,18 @@ fn agent_line(s_: &mut String, a: &AgentSpec) {
 type ChannelModel = (&'static str, ModeModel, &'static str);
 
 /// The linearised consensus channels for the first follower's gains and
-/// vehicle. `None` without a follower.
+/// vehicle ([`follower_channel_models`]). `None` without a follower.
 fn mode_models(sc: &Scenario) -> Option<(&AgentSpec, [ChannelModel; 4])> {
-    let f = sc.agents.iter().find(|a| a.role == Role::Follower)?;
-    let ControllerSpec::Follower(cfg) = &f.controller else {
-        return None;
+    let (i, m) = follower_channel_models(sc)?;
+    let poly = |c: Channel| match c {
+        Channel::X => "s² + k_x s + K_x λ",
+        Channel::Y => "s² + k_y s + K_y λ",
+        Channel::Altitude => "s² + (K_z2 λ/m) s + K_z1 λ/m",
+        Channel::Psi => "s² + (K_ψ2 λ/I_zz) s + K_ψ1 λ/I_zz",
     };
-    let k: &ConsensusGains = &cfg.gains;
     Some((
-        f,
-        [
-            (
-                Channel::X.name(),
-                ModeModel::translational(k.k_x, k.K_x),
-                "s² + k_x s + K_x λ",
-            ),
-            (
-                Channel::Y.name(),
-                ModeModel::translational(k.k_y, k.K_y),
-                "s² + k_y s + K_y λ",
-            ),
-            (
-                Channel::Altitude.name(),
-                ModeModel::altitude(k.K_z1, k.K_z2, f.vehicle.m),
-                "s² + (K_z2 λ/m) s + K_z1 λ/m",
-            ),
-            (
-                Channel::Psi.name(),
-                ModeModel::yaw(k.K_psi1, k.K_psi2, f.vehicle.izz),
-                "s² + (K_ψ2 λ/I_zz) s + K_ψ1 λ/I_zz",
-            ),
-        ],
+        &sc.agents[i],
+        Channel::ALL.map(|c| (c.name(), m[c], poly(c))),
     ))
 }
 
@@ -180,7 +165,7 @@ pub fn describe(sc: &Scenario) -> String {
     for a in &sc.agents {
         agent_line(s_, a);
     }
-    for (t, g) in &sc.graphs {
+    for (k, (t, g)) in sc.graphs.iter().enumerate() {
         let _ = writeln!(s_, "graph from t = {t} s: {} edge(s)", g.edge_count());
         for (from, to, w) in g.edges() {
             let _ = writeln!(
@@ -260,6 +245,7 @@ pub fn describe(sc: &Scenario) -> String {
                 }
             }
             ramp_lag_line(s_, models[0].1.a, models[0].1.c);
+            margin_lines(s_, sc, k, Analysis::Dense);
         }
     }
     s
@@ -341,19 +327,19 @@ pub fn summarize(sc: &Scenario) -> String {
     let followers: Vec<usize> = (0..n)
         .filter(|&i| sc.agents[i].role == Role::Follower)
         .collect();
-    for (t, g) in &sc.graphs {
+    for (k, (t, g)) in sc.graphs.iter().enumerate() {
         let _ = writeln!(
             s_,
             "graph from t = {t} s: {} edge(s) (`check --full` lists them, the Laplacian and every eigenvalue)",
             g.edge_count()
         );
-        graph_summary(s_, sc, g, &followers);
+        graph_summary(s_, sc, k, g, &followers);
     }
     s
 }
 
 /// One graph of the schedule, summarised.
-fn graph_summary(s_: &mut String, sc: &Scenario, g: &Digraph, followers: &[usize]) {
+fn graph_summary(s_: &mut String, sc: &Scenario, k: usize, g: &Digraph, followers: &[usize]) {
     let over: Vec<usize> = if followers.is_empty() {
         (0..g.len()).collect()
     } else {
@@ -491,4 +477,140 @@ fn graph_summary(s_: &mut String, sc: &Scenario, g: &Digraph, followers: &[usize
         }
     }
     ramp_lag_line(s_, models[0].1.a, models[0].1.c);
+    margin_lines(s_, sc, k, Analysis::Sparse);
+}
+
+/// A duration in s or ms, 5 significant digits.
+fn fmt_duration(t: f64) -> String {
+    if !t.is_finite() {
+        "∞".to_string()
+    } else if t >= 1.0 || t == 0.0 {
+        format!("{t:.4} s")
+    } else {
+        format!("{:.4} ms", t * 1e3)
+    }
+}
+
+/// A uniform (continuous-time) margin: `τ* = …` with the crossing, or why none.
+fn fmt_margin(m: &DelayMargin, sign: &str) -> String {
+    match *m {
+        DelayMargin::UnstableWithoutDelay => "τ* = 0 (not stable even without delay)".to_string(),
+        DelayMargin::Finite { tau, omega } => {
+            format!("τ* {sign} {} (ω = {omega:.4} rad/s)", fmt_duration(tau))
+        }
+        DelayMargin::Unbounded => "any delay".to_string(),
+    }
+}
+
+/// A sampled margin: whole periods tolerated and the first that is not.
+fn fmt_sampled(m: &SampledMargin, sign: &str) -> String {
+    match *m {
+        SampledMargin::UnstableWithoutDelay => "not stable even without delay".to_string(),
+        SampledMargin::Periods { periods: 0, period } => {
+            format!("{sign}0 periods (unstable at 1 = {})", fmt_duration(period))
+        }
+        SampledMargin::Periods { periods, period } => format!(
+            "{sign}{periods} period(s) = {} (unstable at {} = {})",
+            fmt_duration(periods as f64 * period),
+            periods + 1,
+            fmt_duration((periods + 1) as f64 * period)
+        ),
+        SampledMargin::Unbounded => "any number of periods".to_string(),
+    }
+}
+
+/// The neighbours model's figures.
+fn fmt_neighbours(n: &NeighboursMargins) -> String {
+    let or_undecided = |v: Option<String>| v.unwrap_or_else(|| "not decided".to_string());
+    let both = format!(
+        "{}, sampled {}",
+        or_undecided(n.continuous.as_ref().map(|m| fmt_margin(m, "="))),
+        or_undecided(n.sampled.as_ref().map(|m| fmt_sampled(m, "")))
+    );
+    match &n.method {
+        NeighboursMethod::NotComputed(why) => format!("not computed ({why})"),
+        NeighboursMethod::Sweep => both,
+        NeighboursMethod::SmallGain => format!(
+            "{both} (small-gain test; the sweep runs up to {SWEEP_MAX_FOLLOWERS} followers)"
+        ),
+    }
+}
+
+/// The delay margins of graph `k` of the schedule, per channel, and the
+/// binding channel ([`graph_delay_margins`]).
+fn margin_lines(s_: &mut String, sc: &Scenario, k: usize, analysis: Analysis) {
+    let m: GraphDelayMargins = match graph_delay_margins(sc, k, analysis) {
+        Ok(m) => m,
+        Err(DelayMarginError::NoFollower) => return,
+        Err(e) => {
+            let _ = writeln!(s_, "  delay margins: not computed: {e}");
+            return;
+        }
+    };
+    let region = m.region.as_ref().map_or(String::new(), |(lambda_min, r)| {
+        format!(
+            "; every eigenvalue lies in |λ − {}| ≤ {}, |λ| ≤ {}: margins over it are lower bounds, \
+             those at λ_min = {} (a mode) upper bounds",
+            fmt_real(r.centre),
+            fmt_real(r.radius),
+            fmt_real(r.modulus),
+            fmt_real(*lambda_min)
+        )
+    });
+    let _ = writeln!(
+        s_,
+        "  delay margins (gains of `{}`; uniform: the whole consensus term delayed by τ, own damping not; \
+         neighbours: own state current, neighbours' delayed; sampled: the control held over T = {} s, \
+         delays of whole periods; the hold alone acts as about T/2 of delay{region}):",
+        sc.agents[m.follower].id, m.period
+    );
+    let bound = m.region.is_some();
+    for (c, ch) in m.channels.iter() {
+        let line = if bound {
+            let (u, s) = ch
+                .at_slowest
+                .expect("sparse margins have the slowest mode's");
+            format!(
+                "uniform {} over the region (at λ = {}), {} at λ_min; sampled {} over the region \
+                 (at λ = {}), {} at λ_min",
+                fmt_margin(&ch.uniform, "≥"),
+                fmt_complex(&ch.uniform_lambda),
+                fmt_margin(&u, "="),
+                fmt_sampled(&ch.sampled, "≥ "),
+                fmt_complex(&ch.sampled_lambda),
+                fmt_sampled(&s, "")
+            )
+        } else {
+            format!(
+                "uniform {} at λ = {}, sampled {}",
+                fmt_margin(&ch.uniform, "="),
+                fmt_complex(&ch.uniform_lambda),
+                fmt_sampled(&ch.sampled, "")
+            )
+        };
+        let _ = writeln!(
+            s_,
+            "    {:<8} {line}; neighbours {}",
+            c.name(),
+            fmt_neighbours(&ch.neighbours)
+        );
+    }
+    let (b, bs) = (m.binding(), m.binding_sampled());
+    let tau = match m.channels[b].uniform {
+        DelayMargin::Finite { tau, .. } => {
+            format!("τ* {} {}", if bound { "≥" } else { "=" }, fmt_duration(tau))
+        }
+        ref other => fmt_margin(other, ""),
+    };
+    let _ = writeln!(
+        s_,
+        "    binding channel{}: {b} (uniform {tau}; sampled {}){}",
+        if bound { " (by the bounds)" } else { "" },
+        fmt_sampled(&m.channels[b].sampled, if bound { "≥ " } else { "" }),
+        if bs == b {
+            String::new()
+        } else {
+            format!("; least sampled margin: {bs}")
+        }
+    );
 }

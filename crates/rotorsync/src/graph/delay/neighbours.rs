@@ -35,7 +35,8 @@
 //! changes between two grid points, bisection to a relative 1e-13 locates
 //! the crossing; a local maximum of the spectral radius above 0.9 with no
 //! change of count is refined by golden-section search, so that a locus that
-//! touches the circle between two grid points is not missed. The margin is
+//! touches the circle between two grid points is not missed. The grid's
+//! eigenvalue problems run in parallel (rayon), collected in order. The margin is
 //! the least τ over the crossings. A graph where every follower hears only
 //! the leader has `A = 0`: no crossing, every delay tolerated.
 //!
@@ -70,26 +71,33 @@ use super::{
 use crate::graph::spectrum::SCHUR_EPSILON;
 use crate::graph::{Complex64, Digraph, GraphError, ModeModel};
 use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
 use std::f64::consts::{PI, TAU};
 
-/// Largest followers' block the sweep is run on ([`FollowerBlock`] holds
-/// `n × n` matrices and each frequency costs an O(n³) eigenvalue problem).
-pub const SWEEP_MAX_FOLLOWERS: usize = 64;
+/// Largest followers' block the sweep is run on: each frequency costs an
+/// `n × n` complex eigenvalue problem (nalgebra's complex Schur
+/// decomposition, about 7 ms at n = 59 on one core, O(n³)) and a sweep takes
+/// several hundred frequencies per channel; above, [`neighbours_small_gain`].
+pub const SWEEP_MAX_FOLLOWERS: usize = 40;
 
 /// Grid points per decade of frequency in the continuous sweep.
-pub const GRID_PER_DECADE: usize = 200;
+pub const GRID_PER_DECADE: usize = 120;
 
 /// Grid points per interval at least.
-pub const GRID_MIN: usize = 64;
+pub const GRID_MIN: usize = 48;
 
 /// Grid points over `θ ∈ [0, π]` in the sampled sweep (pro rata for an
 /// interval, at least [`GRID_MIN`]).
-pub const GRID_THETA: usize = 512;
+pub const GRID_THETA: usize = 320;
 
 /// Relative widening of the sweep's intervals beyond the roots of the
 /// bound (N3), where an eigenvalue can sit on the circle (a circulant graph
 /// makes the bound tight).
 const WIDEN: f64 = 1e-6;
+
+/// Power iterations of the Collatz–Wielandt bound that lets the sweep skip
+/// the eigenvalues of a grid point.
+const BOUND_ITERATIONS: usize = 30;
 
 /// Jacobi sweeps for the weights of the small-gain test.
 pub const JACOBI_SWEEPS: usize = 64;
@@ -123,6 +131,8 @@ pub struct FollowerBlock {
     pub weighted: Vec<f64>,
     /// The eigenvalues of `L_ff = Δ − A`.
     pub lambdas: Vec<Complex64>,
+    /// `w` of (N3), positive.
+    weights: Vec<f64>,
 }
 
 impl FollowerBlock {
@@ -156,7 +166,13 @@ impl FollowerBlock {
             adjacency,
             weighted,
             lambdas,
+            weights: w.iter().copied().collect(),
         })
+    }
+
+    /// A positive start vector for the sweep's bound: `w` of (N3).
+    fn start_vector(&self) -> Vec<f64> {
+        self.weights.clone()
     }
 
     /// Number of agents in the block.
@@ -224,17 +240,16 @@ fn merge(mut v: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
 }
 
 /// The eigenvalues of a complex matrix (complex Schur decomposition).
+/// Deflation at [`SCHUR_EPSILON`] from the start: at `f64::EPSILON` the
+/// iteration often never deflates on these matrices and would spend its
+/// whole iteration limit first (see [`crate::graph::spectrum`]).
 fn eigenvalues(k: DMatrix<Complex64>, frequency: f64) -> Result<Vec<Complex64>, SweepError> {
     let size = k.nrows();
     if size == 1 {
         return Ok(vec![k[(0, 0)]]);
     }
-    nalgebra::linalg::Schur::try_new(k.clone(), f64::EPSILON, 1000 * size)
+    nalgebra::linalg::Schur::try_new(k, SCHUR_EPSILON, 1000 * size)
         .and_then(|s| s.eigenvalues())
-        .or_else(|| {
-            nalgebra::linalg::Schur::try_new(k, SCHUR_EPSILON, 1000 * size)
-                .and_then(|s| s.eigenvalues())
-        })
         .map(|v| v.iter().copied().collect())
         .ok_or(SweepError::EigenNoConvergence { size, frequency })
 }
@@ -251,14 +266,54 @@ struct SweepCrossing {
 
 /// The sweep (N4) over `intervals` of a frequency (ω, logarithmic grid, or
 /// θ, linear grid), with `k_at(x)` the loop matrix at x.
-struct Sweep<F: Fn(f64) -> DMatrix<Complex64>> {
+struct Sweep<'a, F: Fn(f64) -> DMatrix<Complex64> + Sync> {
     k_at: F,
     log: bool,
+    /// The adjacency A, for the bound ρ(K) ≤ ρ(|K|).
+    adjacency: &'a DMatrix<f64>,
+    /// A positive start vector for the Collatz–Wielandt bound.
+    start: &'a [f64],
 }
 
-impl<F: Fn(f64) -> DMatrix<Complex64>> Sweep<F> {
+impl<F: Fn(f64) -> DMatrix<Complex64> + Sync> Sweep<'_, F> {
     fn eig(&self, x: f64) -> Result<Vec<Complex64>, SweepError> {
         eigenvalues((self.k_at)(x), x)
+    }
+
+    /// An upper bound on ρ(K(x)): ρ(K) ≤ ρ(|K|) for the entrywise modulus
+    /// `|K| = diag(|κ_i|)·A ≥ 0`, and `ρ(|K|) ≤ max_i (|K|v)_i / v_i` for any
+    /// positive v (Collatz–Wielandt), the least over [`BOUND_ITERATIONS`]
+    /// power iterations from `start`. O(n²) per iteration.
+    fn radius_bound(&self, k: &DMatrix<Complex64>) -> f64 {
+        let n = k.nrows();
+        let modulus: Vec<f64> = (0..n)
+            .map(|i| {
+                let row = (0..n).find(|&j| self.adjacency[(i, j)] != 0.0);
+                row.map_or(0.0, |j| k[(i, j)].norm() / self.adjacency[(i, j)])
+            })
+            .collect();
+        let mut v: Vec<f64> = self.start.to_vec();
+        let mut best = f64::INFINITY;
+        let mut next = vec![0.0; n];
+        for _ in 0..BOUND_ITERATIONS {
+            let mut worst = 0.0f64;
+            for i in 0..n {
+                let s: f64 =
+                    (0..n).map(|j| self.adjacency[(i, j)] * v[j]).sum::<f64>() * modulus[i];
+                next[i] = s;
+                worst = worst.max(s / v[i]);
+            }
+            best = best.min(worst);
+            let top = next.iter().copied().fold(0.0, f64::max);
+            if !(top > 0.0) || best < 1.0 {
+                return if top > 0.0 { best } else { 0.0 };
+            }
+            // Keep v positive: mix in the start vector.
+            for i in 0..n {
+                v[i] = next[i] / top + 1e-12 * self.start[i];
+            }
+        }
+        best
     }
 
     fn mid(&self, a: f64, b: f64) -> f64 {
@@ -290,19 +345,30 @@ impl<F: Fn(f64) -> DMatrix<Complex64>> Sweep<F> {
                     }
                 })
                 .collect();
-            let mut counts = Vec::with_capacity(xs.len());
-            let mut radii = Vec::with_capacity(xs.len());
-            for &x in &xs {
-                let ev = self.eig(x)?;
-                counts.push(count_outside(&ev));
-                radii.push(ev.iter().map(|z| z.norm()).fold(0.0, f64::max));
-            }
+            // The grid in parallel, collected in order; the eigenvalues only
+            // where the cheap bound does not show every one inside.
+            let grid: Vec<(usize, f64)> = xs
+                .par_iter()
+                .map(|&x| {
+                    let k = (self.k_at)(x);
+                    let bound = self.radius_bound(&k);
+                    if bound < 1.0 {
+                        return Ok((0, bound));
+                    }
+                    let ev = eigenvalues(k, x)?;
+                    Ok((
+                        count_outside(&ev),
+                        ev.iter().map(|z| z.norm()).fold(0.0, f64::max),
+                    ))
+                })
+                .collect::<Result<_, SweepError>>()?;
+            let (counts, radii): (Vec<usize>, Vec<f64>) = grid.into_iter().unzip();
             for k in 0..xs.len() - 1 {
                 self.locate(xs[k], counts[k], xs[k + 1], counts[k + 1], 64, &mut out)?;
             }
             // A locus that touches the circle between grid points.
             for k in 1..xs.len() - 1 {
-                let peak = radii[k] >= radii[k - 1] && radii[k] >= radii[k + 1];
+                let peak = radii[k] > radii[k - 1] && radii[k] > radii[k + 1];
                 if !peak
                     || radii[k] <= 0.9
                     || counts[k - 1] != counts[k]
@@ -318,7 +384,7 @@ impl<F: Fn(f64) -> DMatrix<Complex64>> Sweep<F> {
                     Ok(self.eig(x)?.iter().map(|z| z.norm()).fold(0.0, f64::max))
                 };
                 let (mut g1, mut g2) = (radius(x1)?, radius(x2)?);
-                for _ in 0..60 {
+                for _ in 0..40 {
                     if g1 >= g2 {
                         b = x2;
                         x2 = x1;
@@ -410,7 +476,10 @@ pub fn neighbours_margin(
             })
             .collect(),
     );
+    let start = block.start_vector();
     let sweep = Sweep {
+        adjacency: &block.adjacency,
+        start: &start,
         k_at: |omega: f64| {
             let s = Complex64::new(0.0, omega);
             let (p, q) = (base.undelayed(s), base.delayed(s));
@@ -468,7 +537,13 @@ pub fn neighbours_sampled_margin(
         scaled_rows(&block.adjacency, |i| nz / eval_in_w(own[i], theta, y))
     };
     let endpoint = count_outside(&eigenvalues(k_at(PI), PI)?) as i64;
-    let sweep = Sweep { k_at, log: false };
+    let start = block.start_vector();
+    let sweep = Sweep {
+        k_at,
+        log: false,
+        adjacency: &block.adjacency,
+        start: &start,
+    };
     let progressions: Vec<Progression> = sweep
         .run(&intervals)?
         .into_iter()
