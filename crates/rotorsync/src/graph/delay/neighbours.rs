@@ -95,10 +95,6 @@ pub const GRID_THETA: usize = 320;
 /// makes the bound tight).
 const WIDEN: f64 = 1e-6;
 
-/// Power iterations of the Collatz–Wielandt bound that lets the sweep skip
-/// the eigenvalues of a grid point.
-const BOUND_ITERATIONS: usize = 30;
-
 /// Jacobi sweeps for the weights of the small-gain test.
 pub const JACOBI_SWEEPS: usize = 64;
 
@@ -131,8 +127,6 @@ pub struct FollowerBlock {
     pub weighted: Vec<f64>,
     /// The eigenvalues of `L_ff = Δ − A`.
     pub lambdas: Vec<Complex64>,
-    /// `w` of (N3), positive.
-    weights: Vec<f64>,
 }
 
 impl FollowerBlock {
@@ -166,13 +160,7 @@ impl FollowerBlock {
             adjacency,
             weighted,
             lambdas,
-            weights: w.iter().copied().collect(),
         })
-    }
-
-    /// A positive start vector for the sweep's bound: `w` of (N3).
-    fn start_vector(&self) -> Vec<f64> {
-        self.weights.clone()
     }
 
     /// Number of agents in the block.
@@ -266,54 +254,14 @@ struct SweepCrossing {
 
 /// The sweep (N4) over `intervals` of a frequency (ω, logarithmic grid, or
 /// θ, linear grid), with `k_at(x)` the loop matrix at x.
-struct Sweep<'a, F: Fn(f64) -> DMatrix<Complex64> + Sync> {
+struct Sweep<F: Fn(f64) -> DMatrix<Complex64> + Sync> {
     k_at: F,
     log: bool,
-    /// The adjacency A, for the bound ρ(K) ≤ ρ(|K|).
-    adjacency: &'a DMatrix<f64>,
-    /// A positive start vector for the Collatz–Wielandt bound.
-    start: &'a [f64],
 }
 
-impl<F: Fn(f64) -> DMatrix<Complex64> + Sync> Sweep<'_, F> {
+impl<F: Fn(f64) -> DMatrix<Complex64> + Sync> Sweep<F> {
     fn eig(&self, x: f64) -> Result<Vec<Complex64>, SweepError> {
         eigenvalues((self.k_at)(x), x)
-    }
-
-    /// An upper bound on ρ(K(x)): ρ(K) ≤ ρ(|K|) for the entrywise modulus
-    /// `|K| = diag(|κ_i|)·A ≥ 0`, and `ρ(|K|) ≤ max_i (|K|v)_i / v_i` for any
-    /// positive v (Collatz–Wielandt), the least over [`BOUND_ITERATIONS`]
-    /// power iterations from `start`. O(n²) per iteration.
-    fn radius_bound(&self, k: &DMatrix<Complex64>) -> f64 {
-        let n = k.nrows();
-        let modulus: Vec<f64> = (0..n)
-            .map(|i| {
-                let row = (0..n).find(|&j| self.adjacency[(i, j)] != 0.0);
-                row.map_or(0.0, |j| k[(i, j)].norm() / self.adjacency[(i, j)])
-            })
-            .collect();
-        let mut v: Vec<f64> = self.start.to_vec();
-        let mut best = f64::INFINITY;
-        let mut next = vec![0.0; n];
-        for _ in 0..BOUND_ITERATIONS {
-            let mut worst = 0.0f64;
-            for i in 0..n {
-                let s: f64 =
-                    (0..n).map(|j| self.adjacency[(i, j)] * v[j]).sum::<f64>() * modulus[i];
-                next[i] = s;
-                worst = worst.max(s / v[i]);
-            }
-            best = best.min(worst);
-            let top = next.iter().copied().fold(0.0, f64::max);
-            if !(top > 0.0) || best < 1.0 {
-                return if top > 0.0 { best } else { 0.0 };
-            }
-            // Keep v positive: mix in the start vector.
-            for i in 0..n {
-                v[i] = next[i] / top + 1e-12 * self.start[i];
-            }
-        }
-        best
     }
 
     fn mid(&self, a: f64, b: f64) -> f64 {
@@ -345,17 +293,11 @@ impl<F: Fn(f64) -> DMatrix<Complex64> + Sync> Sweep<'_, F> {
                     }
                 })
                 .collect();
-            // The grid in parallel, collected in order; the eigenvalues only
-            // where the cheap bound does not show every one inside.
+            // The grid in parallel, collected in order.
             let grid: Vec<(usize, f64)> = xs
                 .par_iter()
                 .map(|&x| {
-                    let k = (self.k_at)(x);
-                    let bound = self.radius_bound(&k);
-                    if bound < 1.0 {
-                        return Ok((0, bound));
-                    }
-                    let ev = eigenvalues(k, x)?;
+                    let ev = self.eig(x)?;
                     Ok((
                         count_outside(&ev),
                         ev.iter().map(|z| z.norm()).fold(0.0, f64::max),
@@ -476,10 +418,7 @@ pub fn neighbours_margin(
             })
             .collect(),
     );
-    let start = block.start_vector();
     let sweep = Sweep {
-        adjacency: &block.adjacency,
-        start: &start,
         k_at: |omega: f64| {
             let s = Complex64::new(0.0, omega);
             let (p, q) = (base.undelayed(s), base.delayed(s));
@@ -537,13 +476,7 @@ pub fn neighbours_sampled_margin(
         scaled_rows(&block.adjacency, |i| nz / eval_in_w(own[i], theta, y))
     };
     let endpoint = count_outside(&eigenvalues(k_at(PI), PI)?) as i64;
-    let start = block.start_vector();
-    let sweep = Sweep {
-        k_at,
-        log: false,
-        adjacency: &block.adjacency,
-        start: &start,
-    };
+    let sweep = Sweep { k_at, log: false };
     let progressions: Vec<Progression> = sweep
         .run(&intervals)?
         .into_iter()
