@@ -270,3 +270,30 @@ fn simulations_side_by_side_with_more_threads_than_cores_match_one_thread() {
         assert_identical(&one, r, "side by side, oversubscribed");
     }
 }
+
+#[test]
+fn a_formula_failing_mid_run_stops_two_threads_where_it_stops_one() {
+    // The leader's x reference becomes −∞ at t = 0.05 (ln of 0): the run
+    // stops at that control instant, before the step; on two threads the
+    // controllers and the integration of that step ran fused, so the step
+    // is undone — the same failure, trace and states as one thread.
+    let sw = Swarm {
+        t_final: 0.1,
+        record_every: 0.003,
+        ..Swarm::default()
+    };
+    let src = sw
+        .toml()
+        .replace("x = \"0.5*u(t-0.1)\"", "x = \"ln(max(0.05 - t, 0))\"");
+    assert!(src.contains("ln(max("), "the reference was replaced");
+    let sc = Scenario::from_toml_str(&src, "swarm").unwrap_or_else(|e| panic!("refused: {e}"));
+    let one = run(&sc, Drive::Threads(1));
+    let f = one.outcome.failure.as_ref().expect("the formula fails");
+    assert!(f.state.contains("references.x"), "{f}");
+    assert!((f.t - 0.05).abs() < 1e-9, "{f}");
+    for drive in [Drive::Threads(2), Drive::Chunked(2, 4)] {
+        let two = run(&sc, drive);
+        assert_eq!(two.threads, 2);
+        assert_identical(&one, &two, &format!("formula failure, {drive:?}"));
+    }
+}

@@ -1046,11 +1046,15 @@ impl<S: TraceSink> Simulation<S> {
             let recorded = self.recording && self.step.is_multiple_of(re);
             let mut integrated = false;
             if ce == 1 || self.step.is_multiple_of(ce) {
-                // (Watched formulas: control and integration apart, so that
-                // a formula's failure stops the run before the step.)
-                integrated = self.control(t, !recorded && self.watch.is_empty());
+                integrated = self.control(t, !recorded);
             }
             if let Some(f) = self.formula_failure.take() {
+                // A watched formula failed at t: the run stops before the
+                // step (a fused integration is undone; the states, and so
+                // the last trace row, are those at t).
+                if integrated && let Some(par) = &self.par {
+                    par.undo_step(&mut self.agents);
+                }
                 self.record(t, true);
                 self.failure = Some(f);
                 self.end();

@@ -373,6 +373,17 @@ impl Parallel {
         self.after_failure(agents, ids, failure)
     }
 
+    /// Puts every agent back to its state before the step just integrated
+    /// (a step that must not have happened: a watched formula failed at
+    /// its control instant).
+    pub(super) fn undo_step(&self, agents: &mut [AgentRt]) {
+        for (a, slot) in agents.iter_mut().zip(&self.slots) {
+            a.state = slot.prev;
+            a.h_adapt = slot.prev_h;
+            a.trig = None;
+        }
+    }
+
     /// After a parallel integration whose lowest failing agent is `first`:
     /// the agents after it are put back to their states before the step
     /// (not integrated, as in the sequential loop; their cached
