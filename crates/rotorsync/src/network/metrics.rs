@@ -116,6 +116,18 @@ pub struct NetworkMetrics {
     pub edges: Option<BTreeMap<String, EdgeNetMetrics>>,
 }
 
+/// One agent's sums over its links.
+#[derive(Clone, Copy, Default)]
+struct PerAgent {
+    /// Over its out-links.
+    sent: u64,
+    delivered: u64,
+    lost: u64,
+    /// Over its in-links.
+    received: u64,
+    age: AgeSum,
+}
+
 fn lost(c: &Counts) -> u64 {
     c.lost_channel + c.lost_range + c.lost_link_down
 }
@@ -130,7 +142,7 @@ pub(super) fn collect(net: &Network, ids: &[String]) -> NetworkMetrics {
     let n = ids.len();
     let mut total = Counts::default();
     let mut in_flight = 0;
-    let mut per_agent = vec![(Counts::default(), 0u64, AgeSum::default()); n];
+    let mut per_agent = vec![PerAgent::default(); n];
     let mut edges = (n <= EDGE_METRICS_MAX_AGENTS).then(BTreeMap::new);
     for l in &net.links {
         let c = &l.counts;
@@ -143,12 +155,12 @@ pub(super) fn collect(net: &Network, ids: &[String]) -> NetworkMetrics {
         total.expired += c.expired;
         total.age.merge(&c.age);
         in_flight += l.bag_len as u64;
-        let a = &mut per_agent[l.from].0;
+        let a = &mut per_agent[l.from];
         a.sent += c.sent;
         a.delivered += c.delivered;
-        a.lost_channel += lost(c);
-        per_agent[l.to].1 += c.delivered;
-        per_agent[l.to].2.merge(&c.age);
+        a.lost += lost(c);
+        per_agent[l.to].received += c.delivered;
+        per_agent[l.to].age.merge(&c.age);
         if let Some(e) = &mut edges {
             let lost = lost(c);
             let flying = l.bag_len as u64;
@@ -175,16 +187,16 @@ pub(super) fn collect(net: &Network, ids: &[String]) -> NetworkMetrics {
         .iter()
         .zip(&net.senders)
         .zip(per_agent)
-        .map(|((id, s), (c, received, age))| {
+        .map(|((id, s), a)| {
             (
                 id.clone(),
                 AgentNetMetrics {
                     broadcasts: s.broadcasts,
-                    sent: c.sent,
-                    delivered: c.delivered,
-                    lost: c.lost_channel,
-                    received,
-                    age: AgeMetric::of(&age, dt),
+                    sent: a.sent,
+                    delivered: a.delivered,
+                    lost: a.lost,
+                    received: a.received,
+                    age: AgeMetric::of(&a.age, dt),
                 },
             )
         })
