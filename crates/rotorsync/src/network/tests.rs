@@ -810,3 +810,36 @@ fn documented_network_defaults_are_the_codes() {
         assert!(l.failures.is_empty());
     }
 }
+
+/// The example at the top of the `[network]` section of docs/scenario.md
+/// is a valid `[network]` for a leader and two followers, and it runs.
+#[test]
+fn the_documented_example_loads_and_runs() {
+    const DOC: &str = include_str!("../../../../docs/scenario.md");
+    let block: String = DOC
+        .lines()
+        .skip_while(|l| !l.starts_with("## `[network]`"))
+        .skip_while(|l| !l.starts_with("```toml"))
+        .skip(1)
+        .take_while(|l| !l.starts_with("```"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    assert!(block.starts_with("[network]\n"), "{block}");
+    let src = format!(
+        "[sim]\ndt = 0.001\nt_final = 2.0\n\
+         [[agents]]\nid = \"L\"\ninitial = {{ altitude = 1.0 }}\ncontroller = {{ kind = \"leader\" }}\n\
+         [[agents]]\nid = \"F1\"\ninitial = {{ x = 1.0, altitude = 1.0 }}\ncontroller = {{ kind = \"follower\" }}\n\
+         [[agents]]\nid = \"F2\"\ninitial = {{ x = -1.0, altitude = 1.0 }}\ncontroller = {{ kind = \"follower\" }}\n\
+         [graph]\nedges = [{{ from = \"L\", to = \"F1\" }}, {{ from = \"L\", to = \"F2\" }}, {{ from = \"F1\", to = \"F2\" }}]\n\
+         {block}"
+    );
+    let sc = Scenario::from_toml_str(&src, "doc").unwrap_or_else(|e| panic!("{e}\n{src}"));
+    let s = sc.network.as_ref().unwrap();
+    assert_eq!(s.agents[0].period, 2);
+    assert!(s.agents[0].trigger.is_none() && s.agents[1].trigger.is_some());
+    let mut sim = crate::Simulation::new(sc).unwrap();
+    let out = sim.run();
+    assert!(out.failure.is_none(), "{:?}", out.failure);
+    let n = out.metrics.network.unwrap();
+    assert!(n.lost_link_down > 0 && n.lost_channel > 0, "{n:?}");
+}
