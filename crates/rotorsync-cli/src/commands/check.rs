@@ -570,14 +570,31 @@ fn margin_lines(s_: &mut String, sc: &Scenario, k: usize, analysis: Analysis) {
             let (u, s) = ch
                 .at_slowest
                 .expect("sparse margins have the slowest mode's");
+            let unstable = |l: &Complex64| {
+                format!(
+                    "no bound (λ = {} of the region is not stable even without delay)",
+                    fmt_complex(l)
+                )
+            };
+            let uniform = match ch.uniform {
+                DelayMargin::UnstableWithoutDelay => unstable(&ch.uniform_lambda),
+                ref m => format!(
+                    "{} over the region (at λ = {})",
+                    fmt_margin(m, "≥"),
+                    fmt_complex(&ch.uniform_lambda)
+                ),
+            };
+            let sampled = match ch.sampled {
+                SampledMargin::UnstableWithoutDelay => unstable(&ch.sampled_lambda),
+                ref m => format!(
+                    "{} over the region (at λ = {})",
+                    fmt_sampled(m, "≥ "),
+                    fmt_complex(&ch.sampled_lambda)
+                ),
+            };
             format!(
-                "uniform {} over the region (at λ = {}), {} at λ_min; sampled {} over the region \
-                 (at λ = {}), {} at λ_min",
-                fmt_margin(&ch.uniform, "≥"),
-                fmt_complex(&ch.uniform_lambda),
+                "uniform {uniform}, {} at λ_min; sampled {sampled}, {} at λ_min",
                 fmt_margin(&u, "="),
-                fmt_sampled(&ch.sampled, "≥ "),
-                fmt_complex(&ch.sampled_lambda),
                 fmt_sampled(&s, "")
             )
         } else {
@@ -602,15 +619,31 @@ fn margin_lines(s_: &mut String, sc: &Scenario, k: usize, analysis: Analysis) {
         }
         ref other => fmt_margin(other, ""),
     };
+    let also = if bs == b {
+        String::new()
+    } else {
+        format!("; least sampled margin: {bs}")
+    };
+    let unbounded: Vec<&str> = m
+        .channels
+        .iter()
+        .filter(|(_, c)| c.uniform == DelayMargin::UnstableWithoutDelay)
+        .map(|(c, _)| c.name())
+        .collect();
+    if bound && !unbounded.is_empty() {
+        // A region that reaches unstable λ bounds nothing: say which.
+        let _ = writeln!(
+            s_,
+            "    binding channel: not decided by the bounds ({} without a bound; `check --full` gives the \
+             exact margins up to {FULL_MAX} agents)",
+            unbounded.join(", ")
+        );
+        return;
+    }
     let _ = writeln!(
         s_,
-        "    binding channel{}: {b} (uniform {tau}; sampled {}){}",
+        "    binding channel{}: {b} (uniform {tau}; sampled {}){also}",
         if bound { " (by the bounds)" } else { "" },
         fmt_sampled(&m.channels[b].sampled, if bound { "≥ " } else { "" }),
-        if bs == b {
-            String::new()
-        } else {
-            format!("; least sampled margin: {bs}")
-        }
     );
 }

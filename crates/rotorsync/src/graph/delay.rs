@@ -124,7 +124,9 @@
 //! 0, so `Γ_τ` meets the region only by crossing its boundary. Hence the
 //! least margin over the region is the least over its boundary
 //! ([`region_uniform_margin`]; for the sampled loop `Γ_d` is a closed curve
-//! through 0, and the same holds, [`region_sampled_margin`]). It is a lower
+//! through 0, and the same holds, [`region_sampled_margin`]). A symmetric
+//! block (undirected links, equal weights) has real eigenvalues: the region
+//! is then the real segment, minimised over. It is a lower
 //! bound on the channel's margin (a guaranteed one up to the numerical
 //! minimisation along the boundary: 256 samples per arc and a golden-section
 //! refinement of the best), while the margin at λ_min, a mode that exists,
@@ -578,7 +580,9 @@ pub fn spectrum_sampled_margin(
 
 /// A region of the complex plane that holds every eigenvalue of a
 /// followers' block `L_ff`: the disc `|λ − centre| ≤ radius` intersected
-/// with `|λ| ≤ modulus` (module docs, "Large graphs"). Symmetric about the
+/// with `|λ| ≤ modulus` (module docs, "Large graphs"); only its real
+/// segment when the block is symmetric (undirected links of equal weights
+/// both ways, as a grid), whose eigenvalues are real. Symmetric about the
 /// real axis.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct EigenvalueRegion {
@@ -588,6 +592,34 @@ pub struct EigenvalueRegion {
     pub radius: f64,
     /// The Gershgorin bound on |λ|.
     pub modulus: f64,
+    /// The block is symmetric: the region is the segment
+    /// `[centre − radius, min(centre + radius, modulus)]` of the real axis.
+    pub real: bool,
+}
+
+/// A piece of a region's boundary, parametrised by `t ∈ [0, 1]`.
+#[derive(Clone, Copy, Debug)]
+enum Piece {
+    /// The arc of the circle `(centre, radius)` between two angles.
+    Arc(f64, f64, f64, f64),
+    /// A segment of the real axis.
+    Segment(f64, f64),
+}
+
+impl Piece {
+    fn at(&self, t: f64) -> Complex64 {
+        match *self {
+            Piece::Arc(c, r, from, to) => Complex64::from_polar(r, from + (to - from) * t) + c,
+            Piece::Segment(lo, hi) => Complex64::new(lo + (hi - lo) * t, 0.0),
+        }
+    }
+
+    fn is_point(&self) -> bool {
+        match *self {
+            Piece::Arc(_, r, ..) => r == 0.0,
+            Piece::Segment(lo, hi) => lo == hi,
+        }
+    }
 }
 
 /// Samples per boundary arc in the region minimisation.
@@ -611,35 +643,49 @@ impl EigenvalueRegion {
             .map(|i| graph.in_degree_of(i))
             .fold(0.0, f64::max);
         let lower = lambda_lower.clamp(0.0, centre);
+        let real = (0..graph.len()).filter(|&i| i != leader).all(|i| {
+            graph
+                .neighbors_in(i)
+                .all(|(j, w)| j == leader || graph.weight(j, i) == w)
+        });
         Ok(EigenvalueRegion {
             centre,
             radius: centre - lower,
             modulus,
+            real,
         })
     }
 
     /// True if `z` lies in the region (to a relative 1e-12).
     pub fn contains(&self, z: Complex64) -> bool {
         let tol = 1e-12 * self.centre.max(self.modulus).max(1.0);
-        (z - self.centre).norm() <= self.radius + tol && z.norm() <= self.modulus + tol
+        (z - self.centre).norm() <= self.radius + tol
+            && z.norm() <= self.modulus + tol
+            && (!self.real || z.im.abs() <= tol)
     }
 
-    /// The upper half of the boundary as arcs `(centre, radius, from, to)`
-    /// of circles (angles in radians): the disc's arc that lies within
-    /// `|λ| ≤ modulus`, and the modulus circle's arc within the disc.
-    fn arcs(&self) -> Vec<(f64, f64, f64, f64)> {
+    /// The upper half of the boundary: the disc's arc that lies within
+    /// `|λ| ≤ modulus` and the modulus circle's arc within the disc; for a
+    /// symmetric block, the real segment itself.
+    fn boundary(&self) -> Vec<Piece> {
         let (c, r, g) = (self.centre, self.radius, self.modulus);
         if r <= 1e-12 * c.max(1.0) {
-            return vec![(c, 0.0, 0.0, 0.0)];
+            return vec![Piece::Segment(c, c)];
+        }
+        if self.real {
+            return vec![Piece::Segment(c - r, (c + r).min(g).max(c - r))];
         }
         // |c + r e^{jφ}| ≤ g ⟺ cos φ ≤ (g² − c² − r²)/(2cr).
         let cos_star = (g * g - c * c - r * r) / (2.0 * c * r);
         if cos_star >= 1.0 {
-            return vec![(c, r, 0.0, PI)];
+            return vec![Piece::Arc(c, r, 0.0, PI)];
         }
         let phi = cos_star.max(-1.0).acos();
         let corner = Complex64::from_polar(r, phi) + c;
-        vec![(c, r, phi, PI), (0.0, g, 0.0, corner.arg())]
+        vec![
+            Piece::Arc(c, r, phi, PI),
+            Piece::Arc(0.0, g, 0.0, corner.arg()),
+        ]
     }
 
     /// The least of `f` over the upper half of the boundary (where
@@ -656,9 +702,9 @@ impl EigenvalueRegion {
                 *best = Some((v, z));
             }
         };
-        for (c, r, from, to) in self.arcs() {
-            let at = |t: f64| Complex64::from_polar(r, from + (to - from) * t) + c;
-            let n = if r == 0.0 { 0 } else { REGION_SAMPLES };
+        for piece in self.boundary() {
+            let at = |t: f64| piece.at(t);
+            let n = if piece.is_point() { 0 } else { REGION_SAMPLES };
             let ts: Vec<f64> = (0..=n).map(|k| k as f64 / n.max(1) as f64).collect();
             let mut vals = Vec::with_capacity(ts.len());
             for &t in &ts {

@@ -559,7 +559,11 @@ fn random_graph(n: usize, draw: &mut Draw, directed: bool) -> Digraph {
     for i in 1..=n {
         // One edge from an earlier agent keeps everyone reachable.
         let j = (draw.in_range(0.0, i as f64) as usize).min(i - 1);
-        add(&mut edges, j, i, draw.in_range(0.3, 1.5));
+        let w = draw.in_range(0.3, 1.5);
+        add(&mut edges, j, i, w);
+        if !directed && j != 0 {
+            add(&mut edges, i, j, w);
+        }
         for _ in 0..2 {
             let k = 1 + (draw.in_range(0.0, n as f64) as usize).min(n - 1);
             let w = draw.in_range(0.3, 1.5);
@@ -583,6 +587,11 @@ fn the_region_holds_every_eigenvalue_and_bounds_every_margin() {
             .reduced_laplacian_slowest_mode(0, &crate::graph::SlowestOptions::default())
             .unwrap();
         let region = EigenvalueRegion::followers(&g, 0, slowest.enclosure.0).unwrap();
+        assert_eq!(
+            region.real,
+            case % 2 == 1,
+            "case {case}: symmetric iff undirected"
+        );
         assert!(lambdas.iter().all(|&l| region.contains(l)), "case {case}");
         for m in &models {
             let (bound, at) = region_uniform_margin(m, &region);
