@@ -639,6 +639,7 @@ fn documented_defaults_are_the_codes() {
             ("rtol", num(dopri.rtol)),
             ("atol", num(dopri.atol)),
             ("bounds", text("see below")),
+            ("seed", num(0.0)),
         ],
     );
     check_table(
