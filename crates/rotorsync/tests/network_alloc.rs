@@ -11,7 +11,6 @@ mod swarm;
 
 use rotorsync::{Scenario, Simulation};
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 struct Counting;
@@ -39,20 +38,16 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-/// Allocations made by `run()` alone over `t_final` seconds of `src`.
-fn allocations(src: &str, t_final: f64, pool: Option<&Arc<rayon::ThreadPool>>) -> usize {
+/// Allocations made by `run()` alone over `t_final` seconds of `src`, on
+/// `threads` threads.
+fn allocations(src: &str, t_final: f64, threads: usize) -> usize {
     let src = src.replace("t_final = 1.0", &format!("t_final = {t_final}"));
     let sc = Scenario::from_toml_str(&src, "alloc").unwrap();
     let mut sim = Simulation::new(sc).unwrap();
-    if let Some(p) = pool {
-        sim.set_thread_pool(Arc::clone(p));
-        assert_eq!(sim.threads(), 2);
-    }
+    sim.set_threads(threads).unwrap();
+    assert_eq!(sim.threads(), threads);
     let before = ALLOCS.load(Ordering::SeqCst);
-    let out = match pool {
-        Some(p) => p.install(|| sim.run()),
-        None => sim.run(),
-    };
+    let out = sim.run();
     let after = ALLOCS.load(Ordering::SeqCst);
     assert!(out.failure.is_none(), "{:?}", out.failure);
     assert!(out.metrics.network.is_some());
@@ -100,21 +95,13 @@ fn the_network_allocates_nothing_per_step() {
         }
         .toml()
     );
-    let pool = Arc::new(
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .build()
-            .unwrap(),
-    );
-    // Warm the pool's threads up (their one-off allocations).
-    allocations(&swarm, 0.2, Some(&pool));
-    for (name, src, pool) in [
-        ("three", &three, None),
-        ("three uniform", &uniform, None),
-        ("swarm of 80 on 2 threads", &swarm, Some(&pool)),
+    for (name, src, threads) in [
+        ("three", &three, 1),
+        ("three uniform", &uniform, 1),
+        ("swarm of 80 on 2 threads", &swarm, 2),
     ] {
-        let short = allocations(src, 0.5, pool);
-        let long = allocations(src, 1.0, pool);
+        let short = allocations(src, 0.5, threads);
+        let long = allocations(src, 1.0, threads);
         assert_eq!(short, long, "{name}: allocations grow with the run");
     }
 }
