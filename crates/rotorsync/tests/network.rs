@@ -349,3 +349,24 @@ fn achieved_loss_and_age_match_the_configuration() {
         age.mean
     );
 }
+
+#[test]
+fn message_buffers_beyond_the_budget_are_refused_at_load() {
+    // A latency window of 10⁶ s over a 1 ms broadcast period: 10⁹ messages
+    // per link, refused before anything is allocated (found by the fuzzer:
+    // it aborted on the allocation).
+    let src = "[sim]\ndt = 0.001\nt_final = 0.01\n\
+        [[agents]]\nid = \"L\"\ncontroller = { kind = \"leader\" }\n\
+        [[agents]]\nid = \"F1\"\ncontroller = { kind = \"follower\" }\n\
+        [graph]\nedges = [{ from = \"L\", to = \"F1\" }]\n\
+        [network]\nlatency = { dist = \"uniform\", min = 0.0, max = 1e6 }\n";
+    let e = rotorsync::Scenario::from_toml_str(src, "s").expect_err("refused");
+    let msg = e.to_string();
+    assert!(
+        msg.contains("network.latency") && msg.contains("message buffers"),
+        "{msg}"
+    );
+    // A window within the budget loads.
+    let ok = src.replace("max = 1e6", "max = 0.01");
+    rotorsync::Scenario::from_toml_str(&ok, "s").expect("a 10 ms window loads");
+}

@@ -776,7 +776,7 @@ pub fn validate(
         }
     }
 
-    Ok(NetworkSpec {
+    let spec = NetworkSpec {
         delay_model: s.delay_model.unwrap_or_default(),
         extrapolate: s.extrapolate.unwrap_or(NetworkSection::DEFAULT_EXTRAPOLATE),
         max_age: s
@@ -786,5 +786,45 @@ pub fn validate(
         agents: per_agent,
         links,
         self_latency: default_latency,
-    })
+    };
+    let slots = buffer_slots(&spec, dtc);
+    if slots.is_nan() || slots > MAX_BUFFER_SLOTS {
+        return Err(field_err(
+            "network.latency",
+            format!(
+                "the message buffers would hold {slots:.3e} messages (each link's largest latency and jitter over its broadcast period), more than {MAX_BUFFER_SLOTS:.0e}: lower the latency's `max` or lengthen `broadcast_period`"
+            ),
+        ));
+    }
+    Ok(spec)
+}
+
+/// The most messages the buffers of a network may hold (about 100 bytes
+/// each): a budget checked at load, before anything is allocated.
+pub const MAX_BUFFER_SLOTS: f64 = 1e7;
+
+/// The messages the buffers of `spec` hold (as `Network::new` sizes them,
+/// counted in floating point so that no input overflows): per sender
+/// ⌈(delay + jitter)/period⌉ + 2, per link (and per loopback under the
+/// uniform model) ⌈(latency max + jitter)/period⌉ + 1; `dtc` the control
+/// period.
+fn buffer_slots(spec: &NetworkSpec, dtc: f64) -> f64 {
+    let period = |a: &AgentNet| a.period as f64 * dtc;
+    let uniform = spec.delay_model == DelayModel::Uniform;
+    let self_max = spec.self_latency.max();
+    let mut total = 0.0;
+    for a in &spec.agents {
+        total += ((self_max.max(0.0) + a.jitter) / period(a)).ceil() + 2.0;
+    }
+    for l in &spec.links {
+        let a = &spec.agents[l.from];
+        let w = ((l.latency.max() + a.jitter) / period(a)).ceil() + 1.0;
+        total += 2.0 * w; // its own buffer and its share of the sender's ring
+    }
+    if uniform {
+        for a in &spec.agents {
+            total += ((self_max + a.jitter) / period(a)).ceil() + 1.0;
+        }
+    }
+    total
 }
