@@ -107,6 +107,8 @@ struct Shared {
     /// Joined workers that have finished the current job.
     done: AtomicUsize,
     stop: AtomicBool,
+    /// Workers that have started (their start-up is over).
+    ready: AtomicUsize,
     /// Per worker: about to park or parked.
     parked: Vec<Padded<AtomicBool>>,
     /// The first panic of a worker in the current job.
@@ -150,6 +152,7 @@ impl Crew {
             job: UnsafeCell::new(std::ptr::null::<fn(&Member<'_>)>() as *const Job),
             done: AtomicUsize::new(0),
             stop: AtomicBool::new(false),
+            ready: AtomicUsize::new(0),
             parked: (1..threads).map(|_| Padded::default()).collect(),
             panic: Mutex::new(None),
             chunks: Chunks::new(threads),
@@ -166,6 +169,12 @@ impl Crew {
                 .spawn(move || worker(&shared, k))?;
             let thread = handle.thread().clone();
             crew.workers.push((handle, thread));
+        }
+        // Until every worker runs its loop: what a thread does once when it
+        // starts (its own allocations among it) is over when this returns,
+        // not in the middle of a run.
+        while crew.shared.ready.load(Ordering::Acquire) < threads - 1 {
+            std::thread::yield_now();
         }
         Ok(crew)
     }
@@ -256,6 +265,8 @@ impl Drop for Crew {
 /// Worker `k`'s loop: wait for an open gate of a new epoch, join, run the
 /// job, report.
 fn worker(sh: &Shared, k: usize) {
+    let _ = Instant::now();
+    sh.ready.fetch_add(1, Ordering::Release);
     let mut seen = 0_u64;
     loop {
         let mut spins = 0_u32;
