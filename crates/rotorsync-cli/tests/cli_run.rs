@@ -329,3 +329,70 @@ fn reproduce_tuning_reports_the_printed_opi_as_differing() {
     let html = std::fs::read_to_string(tmp.path().join("report.html")).unwrap();
     assert!(html.contains("<td class=\"differs\">≠ differs<br>Table 8&#39;s altitude IAE"));
 }
+
+/// Issue 11, item 7: `reproduce`'s section beyond the paper. The runs below
+/// and above the binding delay margin behave as predicted (every row of
+/// that table holds), the paper's claims are judged again per condition,
+/// and the figures and per-condition files are written.
+#[test]
+fn reproduce_links_section_judges_the_margin_and_the_imperfect_runs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = rotorsync()
+        .args(["reproduce", "--only", "links", "--out"])
+        .arg(tmp.path())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let md = std::fs::read_to_string(tmp.path().join("report.md")).unwrap();
+    assert!(md.contains("## Beyond the paper: delays, packet loss"));
+    assert!(md.contains(
+        "under the uniform model the paper's gains tolerate only 1.1622 ms of delay in altitude"
+    ));
+    let margin_rows: Vec<&str> = md
+        .lines()
+        .filter(|l| l.contains("latency") && l.contains("period(s) of"))
+        .collect();
+    assert_eq!(margin_rows.len(), 5, "{margin_rows:#?}");
+    for r in &margin_rows {
+        assert!(r.ends_with("| ✔ holds |"), "{r}");
+    }
+    assert!(margin_rows.iter().any(|r| r.contains("| converges |")));
+    assert!(
+        margin_rows
+            .iter()
+            .any(|r| r.contains("| does not converge |"))
+    );
+    // The ideal row meets every claim of each experiment; the 10 Hz GPS row
+    // diverges.
+    for exp in ["4.1 Consensus", "4.3 Ramp"] {
+        let verdict = md
+            .lines()
+            .find(|l| l.starts_with(&format!("Verdict for {exp}")))
+            .expect("verdict paragraph");
+        assert!(
+            verdict.contains("holds under ideal links and sensors (the paper)"),
+            "{verdict}"
+        );
+    }
+    let gps = md
+        .lines()
+        .find(|l| l.starts_with("| GPS-grade position and velocity"))
+        .expect("GPS row");
+    assert!(gps.contains("diverged at t ="), "{gps}");
+    for f in [
+        "links/uniform_margin.png",
+        "links/loss.png",
+        "links/broadcast.png",
+        "links/consensus-00/summary.json",
+        "links/ramp-05/scenario.toml",
+    ] {
+        assert!(tmp.path().join(f).is_file(), "{f}");
+    }
+    // A lossy row's summary has the achieved loss rate near the configured 30 %.
+    let s: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(tmp.path().join("links/consensus-05/summary.json")).unwrap(),
+    )
+    .unwrap();
+    let rate = s["metrics"]["network"]["loss_rate"].as_f64().unwrap();
+    assert!((rate - 0.3).abs() < 0.02, "{rate}");
+}

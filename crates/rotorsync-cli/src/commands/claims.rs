@@ -478,7 +478,9 @@ fn formation_error(d: &Done, agents: Agents) -> Vec<f64> {
 
 fn formation_settled(d: &Done, agents: Agents, tol: f64, lag: Option<(f64, f64)>) -> Measured {
     let t = d.trace.times();
-    let formed = settled_after(&t, &formation_error(d, agents), tol);
+    // Within the tolerance at the last sample only is not "formed and kept".
+    let formed = settled_after(&t, &formation_error(d, agents), tol)
+        .filter(|s| t.len() < 2 || Some(s) != t.last());
     let what = match lag {
         None => format!("{tol} m"),
         Some((lag, margin)) => format!(

@@ -3,6 +3,7 @@
 mod check;
 mod claims;
 mod compare;
+mod links;
 mod reproduce;
 mod run;
 mod tune;

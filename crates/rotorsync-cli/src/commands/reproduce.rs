@@ -11,6 +11,7 @@ use super::claims::Quantity::{
     SlotBearing, SlowestModeRatio,
 };
 use super::claims::{COMPLETES, ClaimDecl, Done, claim, index_at};
+use super::links;
 use crate::error::{CliError, CliResult};
 use crate::output;
 use crate::output::plot::{self, Panel, Series, Trajectory};
@@ -105,7 +106,7 @@ const TUNING_CLAIMS: &[ClaimDecl] = &[
 ];
 
 #[rustfmt::skip]
-const CONSENSUS_CLAIMS: &[ClaimDecl] = &[
+pub(super) const CONSENSUS_CLAIMS: &[ClaimDecl] = &[
     COMPLETES,
     claim("x consensus in less than {paper} s",
         ConsensusTime(Channel::X), Team, Below(paper::CONSENSUS_TIME_XY)),
@@ -131,7 +132,7 @@ const TRIANGLE_CLAIMS: &[ClaimDecl] = &[
         LargestDeviation(Channel::Altitude), Followers, Below(0.01)),
 ];
 
-const RAMP_CLAIMS: &[ClaimDecl] = &[COMPLETES, RAMP_FORMED, RAMP_LAG];
+pub(super) const RAMP_CLAIMS: &[ClaimDecl] = &[COMPLETES, RAMP_FORMED, RAMP_LAG];
 
 #[rustfmt::skip]
 const HELIX_CLAIMS: &[ClaimDecl] = &[
@@ -414,14 +415,16 @@ pub fn reproduce(out: &Path, only: Option<&str>, list: bool, no_tune: bool) -> C
         for e in EXPERIMENTS {
             println!("{:<13} {}", e.name, e.title);
         }
+        println!("{:<13} {}", links::NAME, links::TITLE);
         return Ok(());
     }
     let chosen: Vec<&Experiment> = match only {
         None => EXPERIMENTS.iter().collect(),
         Some(n) => {
             let v: Vec<&Experiment> = EXPERIMENTS.iter().filter(|e| e.name == n).collect();
-            if v.is_empty() {
-                let names: Vec<&str> = EXPERIMENTS.iter().map(|e| e.name).collect();
+            if v.is_empty() && n != links::NAME {
+                let mut names: Vec<&str> = EXPERIMENTS.iter().map(|e| e.name).collect();
+                names.push(links::NAME);
                 return Err(CliError::Input(format!(
                     "--only {n}: no such experiment (one of {})",
                     names.join(", ")
@@ -532,7 +535,17 @@ pub fn reproduce(out: &Path, only: Option<&str>, list: bool, no_tune: bool) -> C
     if !no_tune && only.is_none_or(|n| n == "tuning") {
         tally.merge(super::compare::tuning_section(&mut report, out)?);
     }
-    report.blocks.insert(summary_at, summary_block(&tally));
+    let beyond = if only.is_none_or(|n| n == links::NAME) {
+        let t = Instant::now();
+        let b = links::section(&mut report, out, CONSENSUS_CLAIMS, RAMP_CLAIMS)?;
+        eprintln!("{}: {b} ({:.1} s)", links::NAME, t.elapsed().as_secs_f64());
+        Some(b)
+    } else {
+        None
+    };
+    report
+        .blocks
+        .insert(summary_at, summary_block(&tally, beyond));
     report.heading(2, "Speed");
     report.table(
         vec![
@@ -564,7 +577,15 @@ pub fn reproduce(out: &Path, only: Option<&str>, list: bool, no_tune: bool) -> C
     Ok(())
 }
 
-/// The report's summary line: the verdicts counted.
-fn summary_block(tally: &Tally) -> Block {
-    Block::Paragraph(format!("Summary: {tally}."))
+/// The report's summary line: the verdicts counted (the paper's claims, then
+/// those of the section beyond the paper).
+fn summary_block(tally: &Tally, beyond: Option<Tally>) -> Block {
+    Block::Paragraph(match beyond {
+        None => format!("Summary: {tally}."),
+        Some(b) => format!(
+            "Summary: the paper's {tally}. Beyond the paper (imperfect links and sensors, last section): {}.",
+            b.to_string()
+                .replace(", 0 differ from the paper's printed figures", "")
+        ),
+    })
 }
