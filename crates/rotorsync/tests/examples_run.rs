@@ -39,6 +39,7 @@ const EXPECTED: &[&str] = &[
     "network_delayed",
     "network_event_triggered",
     "network_range",
+    "network_uniform",
 ];
 
 /// Examples run only up to a time of their own (to keep this test short),
@@ -239,6 +240,24 @@ fn what_it_shows(name: &str, out: &Outcome) -> Result<(), String> {
                 .ok_or("no consensus")?;
             if c.final_spread > 0.1 {
                 return Err(format!("altitude spread {}", c.final_spread));
+            }
+            Ok(())
+        }
+        // The uniform delay model inside its margin: the own samples in the
+        // consensus terms are 1 ms old like the neighbours', and altitude and
+        // ψ still reach consensus (12 periods instead of 10 diverge: the
+        // test uniform_margin.rs).
+        "network_uniform" => {
+            let n = network(out)?;
+            let own = n.own_age.ok_or("no own age under uniform")?;
+            if own.max.is_none_or(|a| (a - 0.001).abs() > 1e-9) {
+                return Err(format!("own age {own:?}"));
+            }
+            for c in [rotorsync::Channel::Altitude, rotorsync::Channel::Psi] {
+                let m = out.metrics.consensus_of(c).ok_or("no consensus")?;
+                if m.time.is_none() || m.final_spread > 1e-3 * m.initial_spread {
+                    return Err(format!("{c}: {m:?}"));
+                }
             }
             Ok(())
         }
