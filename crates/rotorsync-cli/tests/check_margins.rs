@@ -287,3 +287,49 @@ fn the_control_period_sets_the_sampled_figure() {
     let estimate = (tau - 0.001) / 0.002;
     assert!((d - estimate).abs() <= 1.0, "{d} periods, τ* = {tau}");
 }
+
+/// With a `[network]`, `check` sets the ages of information its links give
+/// beside the sampled margin of the delay model in force: the uniform
+/// example's 1 ms (10 periods) is within the 11 periods altitude tolerates,
+/// 1.2 ms (12) beyond; under `neighbours` every channel tolerates any delay.
+#[test]
+fn check_sets_the_network_against_the_margin() {
+    let tmp = tempfile::tempdir().unwrap();
+    let src = std::fs::read_to_string(repo("scenarios/examples/network_uniform.toml")).unwrap();
+    let within = check(&[], &repo("scenarios/examples/network_uniform.toml"));
+    assert!(
+        within.contains("the information used is 10 to 10 control period(s) old"),
+        "{within}"
+    );
+    assert!(
+        within.contains(
+            "predicted under `uniform`: within the margin: altitude tolerates 11 period(s)"
+        ),
+        "{within}"
+    );
+    let beyond = tmp.path().join("beyond.toml");
+    std::fs::write(
+        &beyond,
+        src.replace("latency = 0.001 ", "latency = 0.0012 "),
+    )
+    .unwrap();
+    let out = check(&[], &beyond);
+    assert!(
+        out.contains("predicted under `uniform`: beyond the margin: altitude tolerates 11 period(s) of constant delay, the newest information is already 12"),
+        "{out}"
+    );
+    let neighbours = tmp.path().join("neighbours.toml");
+    std::fs::write(
+        &neighbours,
+        src.replace("delay_model = \"uniform\"", "delay_model = \"neighbours\""),
+    )
+    .unwrap();
+    let out = check(&[], &neighbours);
+    assert!(
+        out.contains("predicted under `neighbours`: within the margin: every channel tolerates any number of periods"),
+        "{out}"
+    );
+    // Without a [network] nothing of it is printed.
+    let none = check(&[], &repo("scenarios/paper/consensus.toml"));
+    assert!(!none.contains("  network:"), "{none}");
+}

@@ -646,4 +646,102 @@ fn margin_lines(s_: &mut String, sc: &Scenario, k: usize, analysis: Analysis) {
         if bound { " (by the bounds)" } else { "" },
         fmt_sampled(&m.channels[b].sampled, if bound { "≥ " } else { "" }),
     );
+    if sc.network.is_some() {
+        network_lines(s_, sc, &m);
+    }
+}
+
+/// The file's `[network]` set beside the margins: the ages of information
+/// its links can give, against the sampled margin of the delay model in
+/// force.
+fn network_lines(s_: &mut String, sc: &Scenario, m: &GraphDelayMargins) {
+    let Some(net) = &sc.network else { return };
+    let t = m.period;
+    let whole = |x: f64| (x / t - 1e-9).ceil().max(0.0) as u64;
+    // Over the links of this graph's receivers (and the loopback links of
+    // the uniform model): the least and the largest age of what is used,
+    // in control periods: latency rounded up to control instants, plus up
+    // to a broadcast period less one and the jitter for the largest.
+    let (mut lo, mut hi) = (u64::MAX, 0u64);
+    let mut loss = 0.0f64;
+    let mut edges = 0usize;
+    let mut widen = |from: usize, lat: &rotorsync::network::Latency| {
+        let a = &net.agents[from];
+        lo = lo.min(whole(lat.min()));
+        hi = hi.max(whole(lat.max() + a.jitter) + a.period - 1);
+    };
+    let g = sc
+        .graphs
+        .iter()
+        .find(|(from, _)| *from == m.from)
+        .map(|(_, g)| g);
+    for l in &net.links {
+        if g.is_some_and(|g| g.weight(l.to, l.from) != 0.0) {
+            widen(l.from, &l.latency);
+            loss = loss.max(l.loss.stationary_rate());
+            edges += 1;
+        }
+    }
+    let uniform = net.delay_model == rotorsync::network::DelayModel::Uniform;
+    if uniform {
+        for i in 0..sc.agents.len() {
+            widen(i, &net.self_latency);
+        }
+    }
+    if edges == 0 {
+        return;
+    }
+    let name = if uniform { "uniform" } else { "neighbours" };
+    let _ = writeln!(
+        s_,
+        "  network: delay model `{name}`; the information used is {} to {} control period(s) old ({} to {}; \
+         latency rounded up to control instants, plus the broadcast period and jitter); loss up to {:.1} % per link",
+        lo,
+        hi,
+        fmt_duration(lo as f64 * t),
+        fmt_duration(hi as f64 * t),
+        100.0 * loss
+    );
+    // The binding channel of the model in force, sampled.
+    let tolerated = |c: &rotorsync::graph::delay::ChannelDelayMargins| -> Option<f64> {
+        if uniform {
+            Some(c.sampled.key())
+        } else {
+            c.neighbours.sampled.map(|s| s.key())
+        }
+    };
+    let least = Channel::ALL
+        .into_iter()
+        .filter_map(|c| tolerated(&m.channels[c]).map(|k| (c, k)))
+        .min_by(|a, b| a.1.total_cmp(&b.1));
+    let verdict = match least {
+        None => "not predicted (the margins of this model are not decided here)".to_string(),
+        Some((_, k)) if k.is_infinite() => {
+            "within the margin: every channel tolerates any number of periods of constant delay"
+                .to_string()
+        }
+        Some((c, k)) if (hi as f64) <= k => format!(
+            "within the margin: {c} tolerates {k} period(s) of constant delay, the oldest information is {hi}"
+        ),
+        Some((c, k)) if (lo as f64) > k => format!(
+            "beyond the margin: {c} tolerates {k} period(s) of constant delay, the newest information is already \
+             {lo} (expect divergence)"
+        ),
+        Some((c, k)) => format!(
+            "straddles the margin: {c} tolerates {k} period(s) of constant delay, the information is {lo} to {hi} \
+             old (a varying delay: the constant-delay margin does not decide)"
+        ),
+    };
+    let triggered = net.agents.iter().any(|a| a.trigger.is_some());
+    let caveat = match (loss > 0.0, triggered) {
+        (false, false) => "",
+        (true, false) => " (ages without losses: each lost message leaves an older one held)",
+        (false, true) => {
+            " (ages of periodic broadcasting: a trigger that withholds broadcasts leaves older ones held)"
+        }
+        (true, true) => {
+            " (ages without losses and of periodic broadcasting: both leave older messages held)"
+        }
+    };
+    let _ = writeln!(s_, "    predicted under `{name}`: {verdict}{caveat}");
 }

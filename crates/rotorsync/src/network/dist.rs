@@ -135,6 +135,15 @@ pub fn normal_quantile(p: f64) -> f64 {
 }
 
 impl Latency {
+    /// The smallest latency this distribution can give [s].
+    pub fn min(&self) -> f64 {
+        match *self {
+            Latency::Constant { value } => value,
+            Latency::Uniform { min, .. } | Latency::Normal { min, .. } => min,
+            Latency::Exponential { shift, .. } => shift,
+        }
+    }
+
     /// The largest latency this distribution can give [s].
     pub fn max(&self) -> f64 {
         match *self {
