@@ -26,7 +26,7 @@ pub struct RunResult {
 impl RunResult {
     /// Agent-steps per second of wall time.
     pub fn agent_steps_per_s(&self, agents: usize) -> f64 {
-        (self.outcome.steps * agents) as f64 / self.wall_time_s.max(1e-12)
+        rotorsync::sim::summary::agent_steps_per_s(self.outcome.steps, agents, self.wall_time_s)
     }
 }
 
@@ -88,12 +88,7 @@ impl CsvTrace {
     }
 }
 
-/// A trace row's time as the trace files hold it: k·dt rounded to 1 ns,
-/// without the binary rounding noise of the product (0.3, not
-/// 0.30000000000000004).
-pub fn trace_time(t: f64) -> f64 {
-    (t * 1e9).round() / 1e9
-}
+pub use rotorsync::sim::trace_time;
 
 /// Formats one CSV line of a trace row: the time ([`trace_time`]), then the
 /// values.
@@ -158,52 +153,10 @@ pub fn write_json<T: serde::Serialize + ?Sized>(path: &Path, v: &T) -> CliResult
 }
 
 /// The summary of a run (`summary.json`), serialized straight from the
-/// outcome. Top-level keys in alphabetical order.
-#[derive(serde::Serialize)]
-pub struct RunSummary<'a> {
-    agent_steps_per_s: f64,
-    agents: Ids<'a>,
-    description: &'a str,
-    dt: f64,
-    failure: &'a Option<rotorsync::sim::Failure>,
-    integrator: String,
-    metrics: &'a rotorsync::metrics::Metrics,
-    scenario: &'a str,
-    status: String,
-    steps: usize,
-    t_end: f64,
-    t_final: f64,
-    wall_time_s: f64,
-}
-
-/// The agents' ids, serialized as a list without collecting them.
-pub struct Ids<'a>(&'a Scenario);
-
-impl serde::Serialize for Ids<'_> {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        s.collect_seq(self.0.agents.iter().map(|a| a.id.as_str()))
-    }
-}
+/// outcome: the library's [`rotorsync::sim::RunSummary`].
+pub use rotorsync::sim::RunSummary;
 
 /// The summary of a run.
 pub fn summary_json<'a>(sc: &'a Scenario, r: &'a RunResult) -> RunSummary<'a> {
-    let status = match &r.outcome.failure {
-        None => "ok".to_string(),
-        Some(f) => f.to_string(),
-    };
-    RunSummary {
-        scenario: &sc.name,
-        description: &sc.description,
-        dt: sc.sim.dt,
-        t_final: sc.sim.t_final,
-        t_end: r.outcome.t_end,
-        steps: r.outcome.steps,
-        agents: Ids(sc),
-        integrator: format!("{:?}", sc.sim.integrator).to_lowercase(),
-        wall_time_s: r.wall_time_s,
-        agent_steps_per_s: r.agent_steps_per_s(sc.agents.len()),
-        status,
-        failure: &r.outcome.failure,
-        metrics: &r.outcome.metrics,
-    }
+    RunSummary::new(sc, &r.outcome, r.wall_time_s)
 }

@@ -50,6 +50,9 @@ pub enum ReferenceError {
     /// Both vertical references given.
     #[error("give either `z` or `altitude`, not both")]
     BothVertical,
+    /// A target index beyond `[x, y, h, ψ]`.
+    #[error("no reference target {0} (0..4: x, y, altitude, psi)")]
+    NoTarget(usize),
     /// `−z_ref` could not be compiled from the `z` formula.
     #[error(transparent)]
     Formula(#[from] crate::signal::FormulaError),
@@ -219,6 +222,23 @@ impl Leader {
         self.pitch.reset(att[1], att_rates[1], att[1]);
         self.yaw.reset(ch.q[3], att_rates[2], r[3]);
         self.last_refs = r;
+    }
+
+    /// Replaces the reference of target `k` (`[x, y, h, ψ]`: 0..4) with
+    /// `f` from the next update on (its rate is `f`'s symbolic derivative).
+    /// The loops keep their states (a step in the reference is a step in
+    /// the error, as a formula with a jump would give).
+    ///
+    /// # Errors
+    /// `k` out of range, or `f`'s derivative cannot be formed.
+    pub fn set_reference(&mut self, k: usize, f: Formula) -> Result<(), ReferenceError> {
+        let rate = f.checked_derivative()?;
+        let (Some(v), Some(r)) = (self.refs.value.get_mut(k), self.refs.rate.get_mut(k)) else {
+            return Err(ReferenceError::NoTarget(k));
+        };
+        *v = f;
+        *r = rate;
+        Ok(())
     }
 
     /// The references `[x, y, h, ψ]` used at the last update.

@@ -18,13 +18,16 @@
 
 pub mod crew;
 mod par;
+pub mod summary;
 pub mod trace;
 mod watch;
 
 pub use par::PARALLEL_MIN_AGENTS;
 
+pub use summary::RunSummary;
 pub use trace::{
     AGENT_COLUMNS, NoTrace, SelectionError, Trace, TraceError, TraceRow, TraceSelection, TraceSink,
+    trace_time,
 };
 
 use crate::control::{
@@ -45,6 +48,7 @@ use crate::model::{
     rigid_body_derivatives, rigid_body_derivatives_trig,
 };
 use crate::scenario::{Bounds, Role, Scenario, SimSettings};
+use crate::signal::Formula;
 use serde::Serialize;
 use std::sync::Arc;
 use trace::AGENT_WIDTH;
@@ -627,6 +631,50 @@ impl<S: TraceSink> Simulation<S> {
         self.agents[i].ctrl = AgentController::Custom(ctrl);
         self.watch.forget_controller(i);
         self.reset_controller(i, self.time());
+    }
+
+    /// Replaces the leader's references from the next control instant on:
+    /// `refs` are `[x, y, h, ψ]` (h up-positive), `None` keeping the current
+    /// one. For a front end that drives a run and moves the leader between
+    /// steps (the Python package's `Simulation.set_references`). A formula
+    /// of t is watched as the file's are (a non-finite value stops the run
+    /// as a divergence naming `set_references.<target>`).
+    ///
+    /// # Errors
+    /// Without a leader, or when its controller is not `kind = "leader"`, or
+    /// when a formula's derivative cannot be formed; nothing is changed then.
+    pub fn set_leader_references(&mut self, refs: [Option<Formula>; 4]) -> Result<(), String> {
+        const KEYS: [&str; 4] = [
+            "set_references.x",
+            "set_references.y",
+            "set_references.altitude",
+            "set_references.psi",
+        ];
+        let l = self
+            .sc
+            .leader
+            .ok_or_else(|| "the scenario has no leader".to_string())?;
+        let AgentController::Leader(leader) = &mut self.agents[l].ctrl else {
+            return Err(format!(
+                "the leader `{}` is not flown by a `kind = \"leader\"` controller",
+                self.ids[l]
+            ));
+        };
+        // All or nothing: every derivative formed before anything changes.
+        let mut next = (**leader).clone();
+        for (k, f) in refs.iter().enumerate() {
+            if let Some(f) = f {
+                next.set_reference(k, f.clone())
+                    .map_err(|e| format!("{}: {e}", KEYS[k]))?;
+            }
+        }
+        **leader = next;
+        for (k, f) in refs.iter().enumerate() {
+            if let Some(f) = f {
+                self.watch.set_reference(l, k, KEYS[k], f);
+            }
+        }
+        Ok(())
     }
 
     /// Steps the agents of each step on `n` threads: the calling thread and

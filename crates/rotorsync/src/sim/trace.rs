@@ -398,6 +398,13 @@ impl Trace {
     }
 }
 
+/// A trace row's time as the trace files (and the Python package's trace)
+/// hold it: k·dt rounded to 1 ns, without the binary rounding noise of the
+/// product (0.3, not 0.30000000000000004).
+pub fn trace_time(t: f64) -> f64 {
+    (t * 1e9).round() / 1e9
+}
+
 /// Earliest sample time after which `values` stay at or below `tol` (None if
 /// the last value is above it).
 pub fn settled_after(times: &[f64], values: &[f64], tol: f64) -> Option<f64> {

@@ -73,6 +73,21 @@ impl FormulaWatch {
         }
     }
 
+    /// Watches `f`, set from outside as target `k` of the leader `l`'s
+    /// references under the key `key` (a constant is not watched, and
+    /// stops the watch of what it replaces).
+    pub(super) fn set_reference(&mut self, l: usize, k: usize, key: &'static str, f: &Formula) {
+        let (_, refs) = self.leader.get_or_insert_with(|| (l, Vec::new()));
+        refs.retain(|(j, _, _)| *j != k);
+        if f.as_constant().is_none() {
+            refs.push((k, key, f.clone()));
+            refs.sort_by_key(|(j, _, _)| *j);
+        }
+        if refs.is_empty() {
+            self.leader = None;
+        }
+    }
+
     /// The failure at control instant `t`, if a watched value is not
     /// finite: `team` is the snapshot, `targets(i)` agent i's references
     /// used at this instant. Returns the agent's index with the failure

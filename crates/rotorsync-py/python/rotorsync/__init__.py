@@ -1,0 +1,49 @@
+"""rotorsync: simulate and tune consensus formation flight of 6-DoF
+quadrotor swarms from Python (the Rust library, through PyO3).
+
+    import rotorsync as rs
+    res = rs.run("scenarios/paper/consensus.toml")
+    res.status, res.summary["metrics"]["opi"], res["F1.x"], res.to_pandas()
+
+Scenarios come from a file (a path), a TOML string
+(``Scenario.from_toml``) or a dict (``Scenario.from_dict``), validated as
+the CLI validates them. ``Simulation`` steps a run from Python; ``check``
+is the graph analysis of ``rotorsync check``; ``tune`` the tuner of
+``rotorsync tune``. Errors are ``ScenarioError`` (with the field path),
+``DivergenceError`` (time, agent, state) and ``TuneError``. See
+docs/python.md.
+"""
+
+from ._rotorsync import (
+    STATE_NAMES,
+    TRACE_COLUMNS,
+    DivergenceError,
+    RotorsyncError,
+    RunResult,
+    Scenario,
+    ScenarioError,
+    Simulation,
+    TuneError,
+    TuneResult,
+    check,
+    run,
+    tune,
+)
+
+__all__ = [
+    "STATE_NAMES",
+    "TRACE_COLUMNS",
+    "DivergenceError",
+    "RotorsyncError",
+    "RunResult",
+    "Scenario",
+    "ScenarioError",
+    "Simulation",
+    "TuneError",
+    "TuneResult",
+    "check",
+    "run",
+    "tune",
+]
+
+__version__ = "0.1.0"
