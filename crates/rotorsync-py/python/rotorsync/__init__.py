@@ -14,7 +14,7 @@ is the graph analysis of ``rotorsync check``; ``tune`` the tuner of
 docs/python.md.
 """
 
-from ._rotorsync import (
+from ._rotorsync import (  # noqa: F401 (re-exported)
     STATE_NAMES,
     TRACE_COLUMNS,
     DivergenceError,
