@@ -137,5 +137,8 @@ def test_tune_errors(tmp_path, cli):
     assert p.returncode == 2
     assert str(e.value) == p.stderr.strip()[len("error: "):]
     assert e.value.field == "parameters[0].upper"
-    with pytest.raises(rs.TuneError):
-        rs.tune(tmp_path / "small.toml", optimizer="nope") if (tmp_path / "small.toml").write_text(SMALL_TUNE) else None
+    good = tmp_path / "small.toml"
+    good.write_text(SMALL_TUNE)
+    with pytest.raises(rs.TuneError) as e:
+        rs.tune(good, optimizer="nope")
+    assert "nope" in str(e.value) and str(e.value).startswith(str(good))
