@@ -98,6 +98,21 @@ pub enum Command {
     },
     /// Tune parameters of a scenario with an optimizer (GA, CMA-ES, DE).
     Tune(TuneArgs),
+    /// Write an interactive 3-D replay of a run as one self-contained HTML
+    /// page (works offline): DIR/replay.html for a `run` folder, one
+    /// EXPERIMENT/replay.html per experiment of a `reproduce` folder.
+    View {
+        /// Output folder of `rotorsync run` (with a trace) or `rotorsync reproduce`.
+        dir: PathBuf,
+        /// The page (a `run` folder) or the folder of the pages (a
+        /// `reproduce` folder, one EXPERIMENT.html each).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Frames embedded at most (trace rows kept by a uniform stride;
+        /// default: what keeps the page's data under 12 MB, at most 2000).
+        #[arg(long)]
+        max_frames: Option<usize>,
+    },
 }
 
 /// The file format of `run`'s trace.

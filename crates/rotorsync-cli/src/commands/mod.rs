@@ -6,6 +6,7 @@ mod compare;
 mod reproduce;
 mod run;
 mod tune;
+pub mod view;
 
 use crate::cli::{Cli, Command};
 use crate::error::{CliError, CliResult};
@@ -73,6 +74,11 @@ pub fn dispatch(cli: Cli) -> CliResult {
             no_tune,
         } => reproduce::reproduce(&out, only.as_deref(), list, no_tune),
         Command::Tune(args) => tune::tune(args),
+        Command::View {
+            dir,
+            out,
+            max_frames,
+        } => view::view(&dir, out.as_deref(), max_frames),
     }
 }
 

@@ -471,6 +471,7 @@ pub fn reproduce(out: &Path, only: Option<&str>, list: bool, no_tune: bool) -> C
         let mut res = res;
         let trace = res.trace.take().unwrap_or_default();
         output::write_trace(&dir.join("trace.csv"), &trace)?;
+        super::view::write_experiment(&dir, &sc, &trace)?;
         let d = Done { sc, res, trace };
         output::write_json(
             &dir.join("summary.json"),
@@ -528,6 +529,10 @@ pub fn reproduce(out: &Path, only: Option<&str>, list: bool, no_tune: bool) -> C
         for (img, caption) in images {
             report.image(format!("{}/{img}", e.name), caption);
         }
+        report.link(
+            format!("{}/replay.html", e.name),
+            "3-D replay (rotorsync view)",
+        );
     }
     if !no_tune && only.is_none_or(|n| n == "tuning") {
         tally.merge(super::compare::tuning_section(&mut report, out)?);

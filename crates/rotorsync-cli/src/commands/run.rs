@@ -3,6 +3,7 @@
 use super::{check_out_dir, limits, load_scenario};
 use crate::cli::TraceFormat;
 use crate::error::{CliError, CliResult};
+use crate::output::scene::SceneRecorder;
 use crate::output::swarm_plot::{self, PlotOptions, SwarmRecorder};
 use crate::output::{self, CsvTrace, parquet::ParquetTrace};
 use rotorsync::sim::{TraceSelection, TraceSink};
@@ -105,6 +106,8 @@ pub fn run(
         let mut cells = 0usize;
         sel.for_each_cell(sc.agents.len(), |_, _| cells += 1);
         trace_budget(&sc, sel.every, cells + 1, "the trace", path)?;
+        // scene.json keeps the time and four spreads per trace row.
+        trace_budget(&sc, sel.every, 5, "the scene's spread series", path)?;
     }
     if view.plots.is_some() {
         // The figures keep the time and the spread of four channels per
@@ -117,6 +120,9 @@ pub fn run(
     std::fs::create_dir_all(out)
         .map_err(|e| CliError::Other(format!("{}: cannot create: {e}", out.display())))?;
     let format = trace.as_ref().map_or(TraceFormat::Csv, |t| t.format);
+    // With a trace, `scene.json` for `rotorsync view`: the spread at the
+    // trace's rows, the graphs, the roles.
+    let mut scene = trace.as_ref().map(|t| SceneRecorder::new(&sc, t.every));
     let trace_path = out.join(match format {
         TraceFormat::Csv => "trace.csv",
         TraceFormat::Parquet => "trace.parquet",
@@ -131,12 +137,15 @@ pub fn run(
     sim.set_threads(threads)
         .map_err(|e| CliError::Other(format!("--threads: {e}")))?;
     let mut progress = Progress::new(!view.quiet && std::io::stderr().is_terminal(), &sim);
-    let res = stepped_run(&mut sim, &mut progress, recorder.as_mut());
+    let res = stepped_run(&mut sim, &mut progress, recorder.as_mut(), scene.as_mut());
     progress.finish();
     if let Some(e) = &res.outcome.trace_error {
         return Err(CliError::Other(format!("{}: {e}", trace_path.display())));
     }
     output::write_json(&out.join("summary.json"), &output::summary_json(&sc, &res))?;
+    if let Some(scene) = scene {
+        scene.write(&out.join("scene.json"), &sc)?;
+    }
     let mut plotted = String::new();
     if let (Some(rec), Some(opts)) = (&recorder, &view.plots) {
         let dir = out.join("plots");
@@ -171,14 +180,19 @@ pub fn run(
 /// until it returns false, so the same numbers bit for bit), pausing between
 /// chunks of steps to move the progress bar and to let `rec` sample the
 /// team at its instants. Only the stepping (and the final `outcome`, as
-/// `output::timed_run` counts it) is timed, not the pauses. With neither a
-/// bar nor plots it is one chunk.
+/// `output::timed_run` counts it) is timed, not the pauses; `scene` samples
+/// the spread at the trace's rows. With neither a bar nor plots nor a scene
+/// it is one chunk.
 fn stepped_run<S: TraceSink>(
     sim: &mut Simulation<S>,
     progress: &mut Progress,
     mut rec: Option<&mut SwarmRecorder>,
+    mut scene: Option<&mut SceneRecorder>,
 ) -> output::RunResult {
     if let Some(r) = rec.as_deref_mut() {
+        r.observe(sim);
+    }
+    if let Some(r) = scene.as_deref_mut() {
         r.observe(sim);
     }
     let mut stepping = Duration::ZERO;
@@ -186,6 +200,9 @@ fn stepped_run<S: TraceSink>(
         let done = sim.steps_done();
         let mut next = progress.chunk.map_or(usize::MAX, |c| (done / c + 1) * c);
         if let Some(r) = &rec {
+            next = next.min(r.next_step(done));
+        }
+        if let Some(r) = &scene {
             next = next.min(r.next_step(done));
         }
         let t0 = Instant::now();
@@ -199,6 +216,9 @@ fn stepped_run<S: TraceSink>(
         };
         stepping += t0.elapsed();
         if let Some(r) = rec.as_deref_mut() {
+            r.observe(sim);
+        }
+        if let Some(r) = scene.as_deref_mut() {
             r.observe(sim);
         }
         progress.update(sim, stepping);

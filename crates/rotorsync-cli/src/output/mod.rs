@@ -1,9 +1,11 @@
 //! Files: CSV and Parquet ([`parquet`]) traces, JSON summaries, plots
-//! ([`plot`]) and reports ([`report`]).
+//! ([`plot`]), reports ([`report`]) and the replay's `scene.json`
+//! ([`scene`]).
 
 pub mod parquet;
 pub mod plot;
 pub mod report;
+pub mod scene;
 pub mod swarm_plot;
 
 use crate::error::{CliError, CliResult};

@@ -136,6 +136,14 @@ pub enum Block {
     },
     /// Preformatted text, shown verbatim in a monospace block.
     Code(String),
+    /// A link to a file beside the report (e.g. a replay page), on a line
+    /// of its own.
+    Link {
+        /// Target path relative to the report.
+        path: String,
+        /// Link text.
+        text: String,
+    },
 }
 
 /// A titled document, built block by block and rendered with
@@ -184,6 +192,15 @@ impl Report {
         self
     }
 
+    /// Appends a link to `path` (relative to the report).
+    pub fn link(&mut self, path: impl Into<String>, text: impl Into<String>) -> &mut Self {
+        self.blocks.push(Block::Link {
+            path: path.into(),
+            text: text.into(),
+        });
+        self
+    }
+
     /// Appends a verbatim code block.
     pub fn code(&mut self, text: impl Into<String>) -> &mut Self {
         self.blocks.push(Block::Code(text.into()));
@@ -209,6 +226,9 @@ impl Report {
                     if !caption.trim().is_empty() {
                         let _ = writeln!(out, "\n*{}*", md_line(caption));
                     }
+                }
+                Block::Link { path, text } => {
+                    let _ = writeln!(out, "[{}]({})", md_line(text), url_path(path));
                 }
                 Block::Code(text) => {
                     let fence = "`".repeat(longest_run(text, '`').max(2) + 1);
@@ -251,6 +271,14 @@ impl Report {
                         let _ = writeln!(out, "<figcaption>{}</figcaption>", html(caption));
                     }
                     out.push_str("</figure>\n");
+                }
+                Block::Link { path, text } => {
+                    let _ = writeln!(
+                        out,
+                        "<p><a href=\"{}\">{}</a></p>",
+                        html(&url_path(path)),
+                        html(text)
+                    );
                 }
                 Block::Code(text) => {
                     let _ = writeln!(out, "<pre><code>{}</code></pre>", html(text));

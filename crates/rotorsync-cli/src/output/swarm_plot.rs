@@ -146,10 +146,7 @@ impl SwarmRecorder {
         plan.sort_unstable();
         plan.dedup();
         plan.retain(|&k| k < total);
-        let mut in_team: Vec<bool> = sc.agents.iter().map(|a| a.role != Role::Solo).collect();
-        if in_team.iter().filter(|&&b| b).count() < 2 {
-            in_team.fill(true);
-        }
+        let in_team = spread_team(sc);
         Ok(SwarmRecorder {
             every: s.record_every.max(1),
             total,
@@ -192,24 +189,39 @@ impl SwarmRecorder {
     }
 
     fn sample_spread<S: TraceSink>(&mut self, sim: &Simulation<S>) {
-        let mut lo = [f64::INFINITY; 4];
-        let mut hi = [f64::NEG_INFINITY; 4];
-        let mut finite = [true; 4];
-        let agents = sim.states().zip(sim.formation_offsets()).zip(&self.in_team);
-        for ((s, rho), _) in agents.filter(|(_, t)| **t) {
-            let q = [s[0], s[1], -s[2], s[5]];
-            for c in 0..4 {
-                let v = q[c] - rho[c];
-                finite[c] &= v.is_finite();
-                lo[c] = lo[c].min(v);
-                hi[c] = hi[c].max(v);
-            }
-        }
         self.times.push(sim.time());
-        self.spread.push(std::array::from_fn(|c| {
-            if finite[c] { hi[c] - lo[c] } else { f64::NAN }
-        }));
+        self.spread.push(team_spread(sim, &self.in_team));
     }
+}
+
+/// The agents counted in the spread: leader and followers (all agents when
+/// fewer than two; as the team of the metrics).
+pub fn spread_team(sc: &Scenario) -> Vec<bool> {
+    let mut in_team: Vec<bool> = sc.agents.iter().map(|a| a.role != Role::Solo).collect();
+    if in_team.iter().filter(|&&b| b).count() < 2 {
+        in_team.fill(true);
+    }
+    in_team
+}
+
+/// The spread per channel x, y, h, ψ at the simulation's current time:
+/// max − min of q − ρ over the agents of `in_team` (NaN for a channel with a
+/// non-finite value). O(N), nothing allocated.
+pub fn team_spread<S: TraceSink>(sim: &Simulation<S>, in_team: &[bool]) -> [f64; 4] {
+    let mut lo = [f64::INFINITY; 4];
+    let mut hi = [f64::NEG_INFINITY; 4];
+    let mut finite = [true; 4];
+    let agents = sim.states().zip(sim.formation_offsets()).zip(in_team);
+    for ((s, rho), _) in agents.filter(|(_, t)| **t) {
+        let q = [s[0], s[1], -s[2], s[5]];
+        for c in 0..4 {
+            let v = q[c] - rho[c];
+            finite[c] &= v.is_finite();
+            lo[c] = lo[c].min(v);
+            hi[c] = hi[c].max(v);
+        }
+    }
+    std::array::from_fn(|c| if finite[c] { hi[c] - lo[c] } else { f64::NAN })
 }
 
 fn snapshot<S: TraceSink>(sim: &Simulation<S>) -> Snapshot {
