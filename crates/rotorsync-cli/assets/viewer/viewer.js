@@ -277,7 +277,7 @@ const ui = {
 ui.slider.min = T0;
 ui.slider.max = T1;
 ui.slider.step = (T1 - T0) / 2000 || 1;
-ui.trails.checked = N <= 100;
+ui.trails.checked = N <= 64;
 ui.edges.checked = maxEdges > 0 && maxEdges <= 2000;
 ui.edges.disabled = maxEdges === 0;
 ui.ghosts.checked = false;
@@ -288,6 +288,7 @@ ui.trailLen.value = String(Math.min(10, +(T1 - T0).toPrecision(3)));
 let t = T0;
 let playing = false;
 let shownFrame = 0;
+let shownWeight = 0;
 
 /** The frame k and weight a with t between times[k] and times[k + 1]. */
 function frameAt(time) {
@@ -326,6 +327,7 @@ function setTime(time) {
   t = Math.min(Math.max(time, T0), T1);
   const [k, w] = frameAt(t);
   shownFrame = k;
+  shownWeight = w;
   interp(pos, k, w, cur, false);
   if (quads) {
     if (att) interp(att, k, w, curAtt, true);
@@ -565,6 +567,7 @@ function probe(extra) {
     t,
     frame: shownFrame,
     frame_time: times[shownFrame],
+    weight: shownWeight,
     frames: F,
     agents: N,
     glyphs,

@@ -41,7 +41,7 @@ pub const VALUE_BUDGET: usize = 3_000_000;
 pub const FRAME_CAP: usize = 2000;
 /// Teams up to this size are drawn as quadrotor glyphs oriented by their
 /// attitude; larger ones as instanced points.
-pub const GLYPH_MAX_AGENTS: usize = 100;
+pub const GLYPH_MAX_AGENTS: usize = 64;
 /// Largest `--max-frames`.
 const MAX_FRAMES_LIMIT: usize = 100_000;
 
@@ -166,7 +166,7 @@ pub fn write_experiment(dir: &Path, sc: &Scenario, trace: &Trace) -> CliResult {
             for (c, &v) in row[1..].iter().enumerate() {
                 b.set_column(c, v);
             }
-            b.end_row(row[0]);
+            b.end_row(crate::output::trace_time(row[0]));
         }
     }
     write_page(
