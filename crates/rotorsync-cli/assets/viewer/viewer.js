@@ -593,16 +593,18 @@ if (params.has('t')) {
   const gl = renderer.getContext();
   const px = new Uint8Array(4);
   const ms = [];
+  let update = 0;
   for (let j = 0; j < bench; j++) {
     const a = performance.now();
     setTime(T0 + ((T1 - T0) * j) / Math.max(bench - 1, 1));
+    update += performance.now() - a;
     renderer.render(scene, camera);
     gl.readPixels(0, 0, 1, 1, gl.RGBA, gl.UNSIGNED_BYTE, px);
     ms.push(performance.now() - a);
   }
   const sorted = [...ms].sort((x, y) => x - y);
   const q = (p) => sorted[Math.min(sorted.length - 1, Math.floor(p * sorted.length))];
-  probe({ bench: { frames: bench, mean_ms: ms.reduce((x, y) => x + y, 0) / ms.length, median_ms: q(0.5), p95_ms: q(0.95), max_ms: sorted[sorted.length - 1] } });
+  probe({ bench: { frames: bench, update_mean_ms: update / bench, mean_ms: ms.reduce((x, y) => x + y, 0) / ms.length, median_ms: q(0.5), p95_ms: q(0.95), max_ms: sorted[sorted.length - 1] } });
 } else {
   setTime(T0);
 }
