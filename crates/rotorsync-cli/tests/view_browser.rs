@@ -116,7 +116,11 @@ fn load(page: &Path, query: &str, mode: &str) -> Load {
         stdout: t_out.join().unwrap(),
         stderr: t_err.join().unwrap(),
     };
-    assert!(status.success(), "chromium {url}: {status}\n{}", load.stderr);
+    assert!(
+        status.success(),
+        "chromium {url}: {status}\n{}",
+        load.stderr
+    );
     load
 }
 
@@ -224,7 +228,12 @@ fn a_small_team_replays_the_trace_and_moves_between_instants() {
     assert_eq!(p["frame_time"].as_f64(), Some(7.5));
     assert_eq!(p["weight"].as_f64(), Some(0.0));
     let (header, row) = csv_row(&run.join("trace.csv"), 7.5);
-    let col = |id: &str, q: &str| header.iter().position(|h| *h == format!("{id}.{q}")).unwrap();
+    let col = |id: &str, q: &str| {
+        header
+            .iter()
+            .position(|h| *h == format!("{id}.{q}"))
+            .unwrap()
+    };
     let ids = ["L", "F1", "F2", "F3", "F4", "F5"];
     let want: Vec<f64> = ids
         .iter()
@@ -239,7 +248,10 @@ fn a_small_team_replays_the_trace_and_moves_between_instants() {
     for (k, v) in positions(&mid).iter().enumerate() {
         let c = col(ids[k / 3], ["x", "y", "altitude"][k % 3]);
         let (a, b) = (before[c].min(after[c]), before[c].max(after[c]));
-        assert!(*v >= a - 1e-6 && *v <= b + 1e-6, "value {k}: {v} not in [{a}, {b}]");
+        assert!(
+            *v >= a - 1e-6 && *v <= b + 1e-6,
+            "value {k}: {v} not in [{a}, {b}]"
+        );
     }
 
     // Screenshots at the start and at the end: drawn, and different.
@@ -247,7 +259,11 @@ fn a_small_team_replays_the_trace_and_moves_between_instants() {
         .iter()
         .map(|t| {
             let png = dir.path().join(format!("at-{t}.png"));
-            let l = load(&page, &format!("t={t}"), &format!("--screenshot={}", png.display()));
+            let l = load(
+                &page,
+                &format!("t={t}"),
+                &format!("--screenshot={}", png.display()),
+            );
             let bad = console_problems(&l.stderr);
             assert!(bad.is_empty(), "console: {bad:#?}");
             rgb(&png)
@@ -269,7 +285,10 @@ fn a_small_team_replays_the_trace_and_moves_between_instants() {
         .zip(shots[1].pixels())
         .filter(|(a, b)| a != b)
         .count();
-    assert!(differ > 2_000, "{differ} pixels differ between 0 s and 20 s");
+    assert!(
+        differ > 2_000,
+        "{differ} pixels differ between 0 s and 20 s"
+    );
 }
 
 #[test]
@@ -334,7 +353,10 @@ fn reproduce_writes_a_replay_per_experiment_that_loads() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let report = std::fs::read_to_string(out.join("report.html")).unwrap();
-    assert!(report.contains("<a href=\"helix/replay.html\">"), "no link in report.html");
+    assert!(
+        report.contains("<a href=\"helix/replay.html\">"),
+        "no link in report.html"
+    );
     let page = out.join("helix/replay.html");
     // 100 s falls between two frames (the 10 001 rows are decimated): ask
     // again at the frame's own time.
@@ -354,7 +376,10 @@ fn reproduce_writes_a_replay_per_experiment_that_loads() {
         .iter()
         .flat_map(|id| {
             ["x", "y", "altitude"].map(|q| {
-                row[header.iter().position(|h| *h == format!("{id}.{q}")).unwrap()]
+                row[header
+                    .iter()
+                    .position(|h| *h == format!("{id}.{q}"))
+                    .unwrap()]
             })
         })
         .collect();

@@ -186,10 +186,27 @@ if (glyphs) {
     quads.push(q);
   }
 } else {
-  const geo = new THREE.OctahedronGeometry(size * 0.5, 0);
-  points = new THREE.InstancedMesh(geo, new THREE.MeshLambertMaterial(), N);
-  for (let i = 0; i < N; i++) points.setColorAt(i, palette[colourOf[i]]);
-  points.instanceMatrix.setUsage(THREE.DynamicDrawUsage);
+  // One vertex per agent (a single draw call), drawn as a shaded disc.
+  const disc = document.createElement('canvas');
+  disc.width = disc.height = 64;
+  const g = disc.getContext('2d');
+  const grad = g.createRadialGradient(26, 26, 4, 32, 32, 30);
+  grad.addColorStop(0, '#ffffff');
+  grad.addColorStop(0.35, '#dddddd');
+  grad.addColorStop(1, '#777777');
+  g.fillStyle = grad;
+  g.beginPath();
+  g.arc(32, 32, 30, 0, 2 * Math.PI);
+  g.fill();
+  const geo = new THREE.BufferGeometry();
+  const colours = new Float32Array(N * 3);
+  for (let i = 0; i < N; i++) palette[colourOf[i]].toArray(colours, 3 * i);
+  geo.setAttribute('position', new THREE.BufferAttribute(new Float32Array(N * 3), 3).setUsage(THREE.DynamicDrawUsage));
+  geo.setAttribute('color', new THREE.BufferAttribute(colours, 3));
+  points = new THREE.Points(
+    geo,
+    new THREE.PointsMaterial({ size: size * 0.9, map: new THREE.CanvasTexture(disc), vertexColors: true, alphaTest: 0.5 }),
+  );
   points.frustumCulled = false;
   scene.add(points);
 }
@@ -340,16 +357,10 @@ function setTime(time) {
       if (att) q.rotation.set(-curAtt[3 * i], -curAtt[3 * i + 1], curAtt[3 * i + 2], 'ZYX');
     }
   } else {
-    for (let i = 0; i < N; i++) {
-      const x = cur[3 * i];
-      const y = cur[3 * i + 1];
-      const z = cur[3 * i + 2];
-      if (Number.isFinite(x) && Number.isFinite(y) && Number.isFinite(z)) {
-        matrix.makeTranslation(x, y, z);
-        points.setMatrixAt(i, matrix);
-      } else points.setMatrixAt(i, hidden);
-    }
-    points.instanceMatrix.needsUpdate = true;
+    // A non-finite position (a diverged agent) is not drawn by WebGL.
+    const p = points.geometry.attributes.position;
+    p.array.set(cur);
+    p.needsUpdate = true;
   }
   if (leaderMark) {
     leaderMark.position.set(cur[3 * leader], cur[3 * leader + 1], cur[3 * leader + 2]);
@@ -559,8 +570,8 @@ function probe(extra) {
       const p = quads[i].position;
       [held[3 * i], held[3 * i + 1], held[3 * i + 2]] = [p.x, p.y, p.z];
     } else {
-      const m = points.instanceMatrix.array;
-      [held[3 * i], held[3 * i + 1], held[3 * i + 2]] = [m[16 * i + 12], m[16 * i + 13], m[16 * i + 14]];
+      const m = points.geometry.attributes.position.array;
+      [held[3 * i], held[3 * i + 1], held[3 * i + 2]] = [m[3 * i], m[3 * i + 1], m[3 * i + 2]];
     }
   }
   const out = {
