@@ -132,7 +132,8 @@ const gy1 = Math.ceil((hi[1] + 0.15 * extent) / step) * step;
     l.position.set(...at);
     scene.add(l);
   }
-  const zStep = niceStep(zTop * 1.2);
+  let zStep = niceStep(zTop * 1.2);
+  while (zStep < th * 1.6) zStep *= 2;
   for (let z = zStep; z < zTop; z += zStep) {
     const l = label(String(+z.toPrecision(6)), th, '#666');
     l.position.set(gx0 - 1.5 * th, gy1, z);

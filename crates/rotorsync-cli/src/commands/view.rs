@@ -305,7 +305,7 @@ impl FrameBuilder {
         let stride = if rows <= max {
             1
         } else {
-            (rows - 1).div_ceil(max.saturating_sub(2).max(1))
+            (rows - 1).div_ceil(max.saturating_sub(1).max(1))
         };
         let frames = if rows == 0 {
             0
