@@ -108,7 +108,13 @@ fn max_frames_decimates_and_the_page_is_self_contained() {
     // 401 rows, one in 100: rows 0, 100, 200, 300 and 400.
     assert!(html.contains("6 agents · 5 frames of 401 trace rows (one in 100)"));
     // Nothing fetched: no http(s) URL in a src, href or import.
-    for bad in ["src=\"http", "href=\"http", "from \"http", "from 'http", "import(\"http"] {
+    for bad in [
+        "src=\"http",
+        "href=\"http",
+        "from \"http",
+        "from 'http",
+        "import(\"http",
+    ] {
         assert!(!html.contains(bad), "{bad}");
     }
     assert!(html.contains("data:text/javascript;base64,"));
@@ -118,29 +124,52 @@ fn max_frames_decimates_and_the_page_is_self_contained() {
 fn bad_input_is_one_line_and_exit_code_2() {
     let dir = tempfile::tempdir().unwrap();
     let missing = dir.path().join("nowhere");
-    refused(&["view".as_ref(), missing.as_os_str()], &["nowhere", "cannot read"]);
+    refused(
+        &["view".as_ref(), missing.as_os_str()],
+        &["nowhere", "cannot read"],
+    );
     let empty = dir.path().join("empty");
     std::fs::create_dir(&empty).unwrap();
-    refused(&["view".as_ref(), empty.as_os_str()], &["empty", "no trace.csv or trace.parquet"]);
+    refused(
+        &["view".as_ref(), empty.as_os_str()],
+        &["empty", "no trace.csv or trace.parquet"],
+    );
 
     let run = six_agents(dir.path(), &[]);
     refused(
-        &["view".as_ref(), run.as_os_str(), "--max-frames".as_ref(), "1".as_ref()],
+        &[
+            "view".as_ref(),
+            run.as_os_str(),
+            "--max-frames".as_ref(),
+            "1".as_ref(),
+        ],
         &["--max-frames", "outside 2 to"],
     );
     let scene = run.join("scene.json");
     let good = std::fs::read_to_string(&scene).unwrap();
     std::fs::write(&scene, "{").unwrap();
-    refused(&["view".as_ref(), run.as_os_str()], &["scene.json", "not a scene file"]);
+    refused(
+        &["view".as_ref(), run.as_os_str()],
+        &["scene.json", "not a scene file"],
+    );
     std::fs::write(&scene, good.replace("\"leader\":0", "\"leader\":17")).unwrap();
-    refused(&["view".as_ref(), run.as_os_str()], &["scene.json", "leader", "17"]);
+    refused(
+        &["view".as_ref(), run.as_os_str()],
+        &["scene.json", "leader", "17"],
+    );
     std::fs::remove_file(&scene).unwrap();
-    refused(&["view".as_ref(), run.as_os_str()], &["scene.json", "missing"]);
+    refused(
+        &["view".as_ref(), run.as_os_str()],
+        &["scene.json", "missing"],
+    );
 
     // A trace without the altitude.
     let dir2 = tempfile::tempdir().unwrap();
     let run2 = six_agents(dir2.path(), &["--trace-columns", "x,y"]);
-    refused(&["view".as_ref(), run2.as_os_str()], &["trace.csv", "x, y and altitude (or z)"]);
+    refused(
+        &["view".as_ref(), run2.as_os_str()],
+        &["trace.csv", "x, y and altitude (or z)"],
+    );
     // A damaged row.
     let dir3 = tempfile::tempdir().unwrap();
     let run3 = six_agents(dir3.path(), &["--trace-columns", "x,y,altitude"]);
@@ -149,5 +178,8 @@ fn bad_input_is_one_line_and_exit_code_2() {
     let mut lines: Vec<&str> = text.lines().collect();
     lines[3] = "0.1,1,2,oops";
     std::fs::write(&trace, lines.join("\n") + "\n").unwrap();
-    refused(&["view".as_ref(), run3.as_os_str()], &["trace.csv", "line 4"]);
+    refused(
+        &["view".as_ref(), run3.as_os_str()],
+        &["trace.csv", "line 4"],
+    );
 }
