@@ -42,7 +42,7 @@ fn six_agents(dir: &Path, extra: &[&str]) -> PathBuf {
         "--quiet".into(),
     ];
     args.extend(extra.iter().map(Into::into));
-    let (code, _, err) = rotorsync(&args);
+    let (code, _, err) = rotorsync(args);
     assert_eq!(code, 0, "{err}");
     run
 }
@@ -84,7 +84,14 @@ fn scene_json_holds_the_roles_the_graph_and_the_plots_spread() {
     for (k, r) in rows.iter().enumerate() {
         assert_eq!(s["t"][k].as_f64(), Some(r[0]), "row {k}");
         for (c, name) in ["x", "y", "h", "psi"].iter().enumerate() {
-            assert_eq!(s[name][k].as_f64(), Some(r[c + 1]), "row {k}, {name}");
+            // serde_json's default float parser may be one ulp off the
+            // correctly rounded value, so within 2 ulps.
+            let v = s[name][k].as_f64().unwrap();
+            let w = r[c + 1];
+            assert!(
+                (v - w).abs() <= 2.0 * f64::EPSILON * w.abs(),
+                "row {k}, {name}: {v} against {w}"
+            );
         }
     }
 }
