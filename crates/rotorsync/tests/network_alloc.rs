@@ -100,8 +100,13 @@ fn the_network_allocates_nothing_per_step() {
         ("three uniform", &uniform, 1),
         ("swarm of 80 on 2 threads", &swarm, 2),
     ] {
-        let short = allocations(src, 0.5, threads);
-        let long = allocations(src, 1.0, threads);
+        // The counter is global: an allocation of another thread of the test
+        // process (the harness) can land in one measurement. It only ever
+        // adds, so the least of three runs is the run's own; an allocation
+        // per step would add hundreds to every long run.
+        let least = |t: f64| (0..3).map(|_| allocations(src, t, threads)).min().unwrap();
+        let short = least(0.5);
+        let long = least(1.0);
         assert_eq!(short, long, "{name}: allocations grow with the run");
     }
 }
