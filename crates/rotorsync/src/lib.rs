@@ -9,7 +9,9 @@
 //! [`control`], graph [`graph`], formations [`formation`], stepped by
 //! [`integrate`]; the links between agents [`network`]) → trace and
 //! [`metrics`]. The tuner ([`tune`]) sits on top
-//! and calls the simulation as a pure function `gains → objective`.
+//! and calls the simulation as a pure function `gains → objective`; studies
+//! ([`study`]: grids, Monte Carlo, Latin hypercubes, Sobol points) run a
+//! designed set of scenarios and summarise them.
 //!
 //! The library does no IO beyond parsing text it is given.
 
@@ -28,6 +30,7 @@ pub mod rng;
 pub mod scenario;
 pub mod signal;
 pub mod sim;
+pub mod study;
 pub mod tune;
 
 pub use channel::{Channel, PerChannel};

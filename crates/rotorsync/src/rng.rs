@@ -31,6 +31,11 @@ impl Stream {
         Self::new(seed, stream_key(purpose, key))
     }
 
+    /// The next 64 random bits (e.g. to derive a seed).
+    pub fn next_u64(&mut self) -> u64 {
+        self.0.next_u64()
+    }
+
     /// Uniform in `[0, 1)`, 53 random bits.
     pub fn uniform(&mut self) -> f64 {
         (self.0.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)

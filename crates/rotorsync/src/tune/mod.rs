@@ -430,12 +430,145 @@ pub fn override_optimizer(
 
 /// The metrics of `sc` without running it: a zero-length run, used to check
 /// metric paths against the scenario's agents and pairs.
-fn metrics_skeleton(sc: &Scenario) -> Result<Metrics, String> {
+pub(crate) fn metrics_skeleton(sc: &Scenario) -> Result<Metrics, String> {
     let mut s = sc.clone();
     s.sim.steps = 0;
     s.metrics.settle_time = 0.0;
     let mut sim = Simulation::new(s).map_err(|e| e.to_string())?;
     Ok(sim.run().metrics)
+}
+
+/// The base scenario of a tuning or study file, loaded and validated.
+pub(crate) struct BaseScenario {
+    /// Where it came from.
+    pub source: ScenarioSource,
+    /// Its table, with the file's `overrides` merged in.
+    pub table: toml::Table,
+    /// Its name (the file stem, or the name given to the parser).
+    pub name: String,
+    /// The base file's text (empty for an inline table).
+    pub text: String,
+    /// The validated scenario.
+    pub scenario: Scenario,
+}
+
+/// Loads the base scenario `scenario` (a path or an inline table) of a
+/// tuning or study file, merges `overrides` into it and validates it.
+pub(crate) fn load_base<F>(
+    scenario: Option<toml::Value>,
+    overrides: Option<&toml::Table>,
+    name: &str,
+    load: &mut F,
+    limits: &Limits,
+) -> Result<BaseScenario, TuneError>
+where
+    F: FnMut(&str) -> Result<String, String>,
+{
+    let (source, base, base_name, base_text) = match scenario {
+        None => {
+            return Err(ScenarioError::field(
+                "scenario",
+                "missing: give a file (scenario = \"base.toml\") or an inline [scenario] table",
+            )
+            .into());
+        }
+        Some(toml::Value::String(p)) => {
+            let text = load(&p).map_err(|reason| TuneError::Load {
+                path: p.clone(),
+                reason,
+            })?;
+            let mut t = parse_toml(&text).map_err(|error| TuneError::Base {
+                path: p.clone(),
+                error,
+            })?;
+            // Files the base names are relative to it.
+            let dir = std::path::Path::new(&p).parent().map(|d| d.to_path_buf());
+            crate::scenario::files::inline_csv_layouts(&mut t, &mut |f| {
+                let f = match &dir {
+                    Some(d) => d.join(f).to_string_lossy().into_owned(),
+                    None => f.to_string(),
+                };
+                load(&f)
+            })
+            .map_err(|error| TuneError::Base {
+                path: p.clone(),
+                error,
+            })?;
+            let stem = std::path::Path::new(&p)
+                .file_stem()
+                .and_then(|s| s.to_str())
+                .unwrap_or("scenario")
+                .to_string();
+            (ScenarioSource::File(p), t, stem, text)
+        }
+        Some(toml::Value::Table(mut t)) => {
+            crate::scenario::files::inline_csv_layouts(&mut t, &mut *load).map_err(
+                |e| match e {
+                    ScenarioError::Field { field, reason } => {
+                        ScenarioError::field(format!("scenario.{field}"), reason)
+                    }
+                    other => other,
+                },
+            )?;
+            (ScenarioSource::Inline, t, name.to_string(), String::new())
+        }
+        Some(_) => {
+            return Err(ScenarioError::field(
+                "scenario",
+                "must be a file path (a string) or a table",
+            )
+            .into());
+        }
+    };
+    let mut base = base;
+    if let Some(over) = overrides {
+        // The base file must be valid on its own: its errors name it.
+        if let ScenarioSource::File(p) = &source {
+            Scenario::from_table_limited(base.clone(), &base_name, limits).map_err(
+                |error| TuneError::Base {
+                    path: p.clone(),
+                    error,
+                },
+            )?;
+        }
+        let mut v = toml::Value::Table(base);
+        crate::scenario::merge_into(&mut v, &toml::Value::Table(over.clone()));
+        let toml::Value::Table(t) = v else {
+            unreachable!("merging tables gives a table")
+        };
+        base = t;
+        Scenario::from_table_limited(base.clone(), &base_name, limits).map_err(|e| {
+            ScenarioError::field(
+                "overrides",
+                format!("the base scenario with these overrides is invalid: {e}"),
+            )
+        })?;
+    }
+    let base_scenario = Scenario::from_table_limited(base.clone(), &base_name, limits)
+        .map_err(|error| match &source {
+            ScenarioSource::File(p) => TuneError::Base {
+                path: p.clone(),
+                error,
+            },
+            ScenarioSource::Inline => TuneError::Tuning(match error {
+                ScenarioError::Field { field, reason } => ScenarioError::field(
+                    if field.is_empty() {
+                        "scenario".to_string()
+                    } else {
+                        format!("scenario.{field}")
+                    },
+                    reason,
+                ),
+                other => other,
+            }),
+        })?;
+    Ok(BaseScenario {
+        source,
+        table: base,
+        name: base_name,
+        text: base_text,
+        scenario: base_scenario,
+    })
 }
 
 impl TuningProblem {
@@ -483,105 +616,13 @@ impl TuningProblem {
         let file: TuningFile = from_value(toml::Value::Table(table), "")?;
         let optimizer = parse_optimizer(optimizer.as_ref())?;
 
-        // The base scenario.
-        let (source, base, base_name, base_text) = match scenario {
-            None => {
-                return Err(ScenarioError::field(
-                    "scenario",
-                    "missing: give a file (scenario = \"base.toml\") or an inline [scenario] table",
-                )
-                .into());
-            }
-            Some(toml::Value::String(p)) => {
-                let text = load(&p).map_err(|reason| TuneError::Load {
-                    path: p.clone(),
-                    reason,
-                })?;
-                let mut t = parse_toml(&text).map_err(|error| TuneError::Base {
-                    path: p.clone(),
-                    error,
-                })?;
-                // Files the base names are relative to it.
-                let dir = std::path::Path::new(&p).parent().map(|d| d.to_path_buf());
-                crate::scenario::files::inline_csv_layouts(&mut t, &mut |f| {
-                    let f = match &dir {
-                        Some(d) => d.join(f).to_string_lossy().into_owned(),
-                        None => f.to_string(),
-                    };
-                    load(&f)
-                })
-                .map_err(|error| TuneError::Base {
-                    path: p.clone(),
-                    error,
-                })?;
-                let stem = std::path::Path::new(&p)
-                    .file_stem()
-                    .and_then(|s| s.to_str())
-                    .unwrap_or("scenario")
-                    .to_string();
-                (ScenarioSource::File(p), t, stem, text)
-            }
-            Some(toml::Value::Table(mut t)) => {
-                crate::scenario::files::inline_csv_layouts(&mut t, &mut load).map_err(
-                    |e| match e {
-                        ScenarioError::Field { field, reason } => {
-                            ScenarioError::field(format!("scenario.{field}"), reason)
-                        }
-                        other => other,
-                    },
-                )?;
-                (ScenarioSource::Inline, t, name.to_string(), String::new())
-            }
-            Some(_) => {
-                return Err(ScenarioError::field(
-                    "scenario",
-                    "must be a file path (a string) or a table",
-                )
-                .into());
-            }
-        };
-        let mut base = base;
-        if let Some(over) = &file.overrides {
-            // The base file must be valid on its own: its errors name it.
-            if let ScenarioSource::File(p) = &source {
-                Scenario::from_table_limited(base.clone(), &base_name, limits).map_err(
-                    |error| TuneError::Base {
-                        path: p.clone(),
-                        error,
-                    },
-                )?;
-            }
-            let mut v = toml::Value::Table(base);
-            crate::scenario::merge_into(&mut v, &toml::Value::Table(over.clone()));
-            let toml::Value::Table(t) = v else {
-                unreachable!("merging tables gives a table")
-            };
-            base = t;
-            Scenario::from_table_limited(base.clone(), &base_name, limits).map_err(|e| {
-                ScenarioError::field(
-                    "overrides",
-                    format!("the base scenario with these overrides is invalid: {e}"),
-                )
-            })?;
-        }
-        let base_scenario = Scenario::from_table_limited(base.clone(), &base_name, limits)
-            .map_err(|error| match &source {
-                ScenarioSource::File(p) => TuneError::Base {
-                    path: p.clone(),
-                    error,
-                },
-                ScenarioSource::Inline => TuneError::Tuning(match error {
-                    ScenarioError::Field { field, reason } => ScenarioError::field(
-                        if field.is_empty() {
-                            "scenario".to_string()
-                        } else {
-                            format!("scenario.{field}")
-                        },
-                        reason,
-                    ),
-                    other => other,
-                }),
-            })?;
+        let BaseScenario {
+            source,
+            table: base,
+            name: base_name,
+            text: base_text,
+            scenario: base_scenario,
+        } = load_base(scenario, file.overrides.as_ref(), name, &mut load, limits)?;
 
         // Parameters.
         if file.parameters.is_empty() {

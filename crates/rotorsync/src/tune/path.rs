@@ -200,3 +200,44 @@ pub fn json_number(root: &serde_json::Value, path: &str) -> Result<Option<f64>, 
     }
     unreachable!("segments() returns at least one segment")
 }
+
+/// Writes `value` at `path` as [`set_number`] does, but as a TOML integer
+/// when it is a whole number of magnitude below 2⁵³ (so that integer keys
+/// such as a group's `count` or a layout's `seed` take it; float keys read
+/// integers too). Used by studies, whose grids list counts.
+pub fn set_value(table: &mut toml::Table, path: &str, value: f64) -> Result<(), String> {
+    set_number(table, path, value)?;
+    if value.fract() == 0.0 && value.abs() < 9.007_199_254_740_992e15 {
+        set_integer(table, path, value as i64)?;
+    }
+    Ok(())
+}
+
+/// Writes the integer `value` at `path` (absent, or holding a number).
+pub fn set_integer(table: &mut toml::Table, path: &str, value: i64) -> Result<(), String> {
+    // Walk with set_number (it creates and checks the way), then replace
+    // the float it wrote by the integer.
+    set_number(table, path, 0.0)?;
+    let segs = segments(path)?;
+    let mut cur = table;
+    let mut i = 0;
+    while i + 1 < segs.len() {
+        let slot = cur
+            .get_mut(segs[i])
+            .ok_or_else(|| format!("`{path}`: no `{}`", segs[i]))?;
+        cur = match slot {
+            toml::Value::Table(t) => t,
+            toml::Value::Array(arr) => {
+                i += 1;
+                let k = toml_index(arr, segs[i]).ok_or_else(|| format!("`{path}`: no entry"))?;
+                arr[k]
+                    .as_table_mut()
+                    .ok_or_else(|| format!("`{path}`: not a table"))?
+            }
+            _ => return Err(format!("`{path}`: not a table")),
+        };
+        i += 1;
+    }
+    cur.insert(segs[segs.len() - 1].to_string(), toml::Value::Integer(value));
+    Ok(())
+}
