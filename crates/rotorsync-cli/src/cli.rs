@@ -98,6 +98,45 @@ pub enum Command {
     },
     /// Tune parameters of a scenario with an optimizer (GA, CMA-ES, DE).
     Tune(TuneArgs),
+    /// Run a study (parameter grid, Monte Carlo, Latin hypercube, Sobol):
+    /// DIR/runs.csv, runs.parquet, summary.json, plots/, report.html.
+    Sweep(SweepArgs),
+    /// Combine the shards of a study (`sweep --shard I/N`) into the output
+    /// of the unsharded run.
+    Merge(MergeArgs),
+}
+
+/// Arguments of `rotorsync sweep`.
+#[derive(Debug, Args)]
+pub struct SweepArgs {
+    /// Study file (TOML, see docs/studies.md).
+    pub file: PathBuf,
+    /// Output folder.
+    #[arg(long, default_value = "study")]
+    pub out: PathBuf,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Resume the study whose checkpoint is in this folder (its outputs go there).
+    #[arg(long)]
+    pub resume: Option<PathBuf>,
+    /// Run only shard I of N (0 <= I < N): the runs whose index is I mod N.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
+    /// No progress output.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Arguments of `rotorsync merge`.
+#[derive(Debug, Args)]
+pub struct MergeArgs {
+    /// The shards' output folders (every shard of one study, once each).
+    #[arg(required = true)]
+    pub dirs: Vec<PathBuf>,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
 }
 
 /// The file format of `run`'s trace.

@@ -4,7 +4,9 @@ mod check;
 mod claims;
 mod compare;
 mod reproduce;
+mod merge;
 mod run;
+mod sweep;
 mod tune;
 
 use crate::cli::{Cli, Command};
@@ -73,6 +75,8 @@ pub fn dispatch(cli: Cli) -> CliResult {
             no_tune,
         } => reproduce::reproduce(&out, only.as_deref(), list, no_tune),
         Command::Tune(args) => tune::tune(args),
+        Command::Sweep(args) => sweep::sweep(args),
+        Command::Merge(args) => merge::merge(args),
     }
 }
 

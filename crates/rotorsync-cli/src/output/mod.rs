@@ -4,6 +4,8 @@
 pub mod parquet;
 pub mod plot;
 pub mod report;
+pub mod study;
+pub mod study_plot;
 pub mod swarm_plot;
 
 use crate::error::{CliError, CliResult};
