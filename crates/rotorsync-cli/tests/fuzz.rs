@@ -1,6 +1,7 @@
-//! A seeded mutation fuzzer over the shipped scenario and tuning files
-//! (`scenarios/examples`, `scenarios/paper`, `scenarios/bench`): no input
-//! may panic, abort or hang the parsers, `check`, `run` or `tune`.
+//! A seeded mutation fuzzer over the shipped scenario, tuning and study files
+//! (`scenarios/examples`, `scenarios/paper`, `scenarios/bench`,
+//! `scenarios/studies`): no input may panic, abort or hang the parsers,
+//! `check`, `run`, `tune` or `sweep`.
 //!
 //! Each input is a shipped file with one to four mutations (a number
 //! replaced by an extreme or non-finite value, a string by a hostile one,
@@ -27,6 +28,7 @@
 //! seed replays the same sequence of inputs.
 
 use rotorsync::rng::Stream;
+use rotorsync::study::Study;
 use rotorsync::tune::TuningProblem;
 use rotorsync::{Limit, Limits, Scenario, Simulation};
 use std::panic::{AssertUnwindSafe, catch_unwind};
@@ -66,16 +68,22 @@ fn tiny_limits() -> Vec<(Limit, u64)> {
     ]
 }
 
-/// A shipped file: its path, text, and whether it is a tuning file.
+/// A shipped file: its path, text, and whether it is a tuning or a study file.
 struct Seed {
     path: PathBuf,
     text: String,
     tuning: bool,
+    study: bool,
 }
 
 fn corpus() -> Vec<Seed> {
     let mut out = Vec::new();
-    for dir in ["scenarios/examples", "scenarios/paper", "scenarios/bench"] {
+    for dir in [
+        "scenarios/examples",
+        "scenarios/paper",
+        "scenarios/bench",
+        "scenarios/studies",
+    ] {
         let mut files: Vec<PathBuf> = std::fs::read_dir(root().join(dir))
             .unwrap()
             .map(|e| e.unwrap().path())
@@ -84,8 +92,15 @@ fn corpus() -> Vec<Seed> {
         files.sort();
         for path in files {
             let text = std::fs::read_to_string(&path).unwrap();
-            let tuning = text.contains("[[parameters]]");
-            out.push(Seed { path, text, tuning });
+            // Study files have a [design]; tuning files parameters without one.
+            let study = text.contains("\n[design]");
+            let tuning = !study && text.contains("[[parameters]]");
+            out.push(Seed {
+                path,
+                text,
+                tuning,
+                study,
+            });
         }
     }
     out
@@ -369,13 +384,57 @@ fn in_process(text: &str, tuning: bool, dir: &Path, limits: &Limits) -> bool {
     false
 }
 
+/// A study file through the library: parse, then its first run.
+fn in_process_study(text: &str, dir: &Path, limits: &Limits) -> bool {
+    let cap = limits.get(Limit::InputBytes);
+    let read = |f: &str| -> Result<String, String> {
+        let p = dir.join(f);
+        match std::fs::metadata(&p) {
+            Ok(m) if m.is_file() && m.len() <= cap => {
+                std::fs::read_to_string(&p).map_err(|e| e.to_string())
+            }
+            Ok(_) => Err("not a small regular file".into()),
+            Err(e) => Err(e.to_string()),
+        }
+    };
+    match Study::from_toml_str_limited(text, "fuzz", read, limits) {
+        Ok(s) => {
+            if s.runs() > 0 {
+                let _ = s.run_point(0);
+            }
+            true
+        }
+        Err(_) => false,
+    }
+}
+
 /// The binary on one input; `Err` says what went wrong.
-fn through_binary(file: &Path, tuning: bool, work: &Path, args: &[String]) -> Result<(), String> {
+fn through_binary(
+    file: &Path,
+    tuning: bool,
+    study: bool,
+    work: &Path,
+    args: &[String],
+) -> Result<(), String> {
     let bin = std::env::var("ROTORSYNC_FUZZ_BIN")
         .unwrap_or_else(|_| env!("CARGO_BIN_EXE_rotorsync").to_string());
     let out = work.join("out");
     let _ = std::fs::remove_dir_all(&out);
-    let commands: Vec<Vec<String>> = if tuning {
+    let commands: Vec<Vec<String>> = if study {
+        // One shard of at most a few runs: the parsers, the executor, the
+        // outputs.
+        vec![vec![
+            "sweep".into(),
+            file.display().to_string(),
+            "--shard".into(),
+            "0/16".into(),
+            "--threads".into(),
+            "1".into(),
+            "--quiet".into(),
+            "--out".into(),
+            out.display().to_string(),
+        ]]
+    } else if tuning {
         vec![vec![
             "tune".into(),
             file.display().to_string(),
@@ -506,7 +565,11 @@ fn fuzz_parsers_check_run_tune() {
         }
         started.store(epoch.elapsed().as_millis() as u64 + 1, Ordering::SeqCst);
         let r = catch_unwind(AssertUnwindSafe(|| {
-            in_process(&text, s.tuning, &dir, &limits)
+            if s.study {
+                in_process_study(&text, &dir, &limits)
+            } else {
+                in_process(&text, s.tuning, &dir, &limits)
+            }
         }));
         started.store(0, Ordering::SeqCst);
         accepted += u64::from(r.as_ref().is_ok_and(|ok| *ok));
@@ -515,7 +578,7 @@ fn fuzz_parsers_check_run_tune() {
             via_binary += 1;
             let file = work.path().join("fuzz.toml");
             std::fs::write(&file, &text).unwrap();
-            failed = through_binary(&file, s.tuning, work.path(), &args).err();
+            failed = through_binary(&file, s.tuning, s.study, work.path(), &args).err();
         }
         if let Some(why) = failed {
             std::fs::create_dir_all(&failures_dir).unwrap();

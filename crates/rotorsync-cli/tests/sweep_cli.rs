@@ -126,7 +126,12 @@ fn same(a: &Path, b: &Path) {
         "the same files"
     );
     for (k, v) in &fa {
-        assert!(v == &fb[k], "{k} differs between {} and {}", a.display(), b.display());
+        assert!(
+            v == &fb[k],
+            "{k} differs between {} and {}",
+            a.display(),
+            b.display()
+        );
     }
 }
 
@@ -155,7 +160,11 @@ fn outputs_are_complete_and_independent_of_the_thread_count() {
         "plots/hist_opi.png",
         "plots/ecdf_opi.svg",
     ] {
-        assert!(names.contains_key(want), "{want} missing: {:?}", names.keys());
+        assert!(
+            names.contains_key(want),
+            "{want} missing: {:?}",
+            names.keys()
+        );
     }
     assert!(a.join("timing.json").exists());
     // runs.csv: a header and one line per run, in run order, grid order
@@ -163,7 +172,11 @@ fn outputs_are_complete_and_independent_of_the_thread_count() {
     let csv = std::fs::read_to_string(a.join("runs.csv")).unwrap();
     let lines: Vec<&str> = csv.lines().collect();
     assert_eq!(lines.len(), 13);
-    assert!(lines[0].starts_with("run,point,replicate,seed,network.loss,consensus.K_z2,status,success,t_end"));
+    assert!(
+        lines[0].starts_with(
+            "run,point,replicate,seed,network.loss,consensus.K_z2,status,success,t_end"
+        )
+    );
     let cols: Vec<Vec<&str>> = lines[1..].iter().map(|l| l.split(',').collect()).collect();
     for (i, c) in cols.iter().enumerate() {
         assert_eq!(c[0], i.to_string());
@@ -171,7 +184,12 @@ fn outputs_are_complete_and_independent_of_the_thread_count() {
         assert_eq!(c[2], (i % 2).to_string());
     }
     let loss: Vec<&str> = cols.iter().map(|c| c[4]).collect();
-    assert_eq!(loss, ["0", "0", "0", "0", "0.2", "0.2", "0.2", "0.2", "0.4", "0.4", "0.4", "0.4"]);
+    assert_eq!(
+        loss,
+        [
+            "0", "0", "0", "0", "0.2", "0.2", "0.2", "0.2", "0.4", "0.4", "0.4", "0.4"
+        ]
+    );
     let kz2: Vec<&str> = cols.iter().step_by(2).map(|c| c[5]).collect();
     assert_eq!(kz2, ["400", "450", "400", "450", "400", "450"]);
     // The seeds differ per run; with losses the replicates differ.
@@ -186,8 +204,14 @@ fn outputs_are_complete_and_independent_of_the_thread_count() {
     assert_eq!(sum["points"].as_array().unwrap().len(), 6);
     let m = &sum["metrics"][2];
     assert_eq!(m["metric"], "opi");
-    assert_eq!(m["count"].as_u64().unwrap() + m["missing"].as_u64().unwrap(), 12);
-    let opi: Vec<f64> = cols.iter().map(|c| c[c.len() - 2].parse().unwrap()).collect();
+    assert_eq!(
+        m["count"].as_u64().unwrap() + m["missing"].as_u64().unwrap(),
+        12
+    );
+    let opi: Vec<f64> = cols
+        .iter()
+        .map(|c| c[c.len() - 2].parse().unwrap())
+        .collect();
     let mean = opi.iter().sum::<f64>() / 12.0;
     assert!((m["mean"].as_f64().unwrap() - mean).abs() <= 1e-12 * mean.abs());
     let mut sorted = opi.clone();
@@ -210,15 +234,29 @@ fn shards_merge_into_the_unsharded_output_byte_for_byte() {
     let mut dirs = Vec::new();
     for i in [2, 0, 1, 3, 4] {
         let d = t.path().join(format!("shard{i}"));
-        ok(&sweep(&f, &d, &["--shard", &format!("{i}/5"), "--threads", "1"]));
+        ok(&sweep(
+            &f,
+            &d,
+            &["--shard", &format!("{i}/5"), "--threads", "1"],
+        ));
         let csv = std::fs::read_to_string(d.join("runs.csv")).unwrap();
         // Round robin: shard i holds the runs i, i + 5, …
-        let runs: Vec<usize> = csv.lines().skip(1).map(|l| l.split(',').next().unwrap().parse().unwrap()).collect();
+        let runs: Vec<usize> = csv
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').next().unwrap().parse().unwrap())
+            .collect();
         assert_eq!(runs, (i..12).step_by(5).collect::<Vec<_>>());
         dirs.push(d);
     }
     let merged = t.path().join("merged");
-    let o = bin().arg("merge").args(&dirs).arg("--out").arg(&merged).output().unwrap();
+    let o = bin()
+        .arg("merge")
+        .args(&dirs)
+        .arg("--out")
+        .arg(&merged)
+        .output()
+        .unwrap();
     ok(&o);
     same(&whole, &merged);
 }
@@ -227,8 +265,16 @@ fn shards_merge_into_the_unsharded_output_byte_for_byte() {
 fn merge_refuses_mismatched_duplicate_missing_and_incomplete_shards() {
     let t = tempfile::tempdir().unwrap();
     let f = write(t.path(), "small.toml", SMALL);
-    let g = write(t.path(), "other.toml", &SMALL.replace("seed = 5", "seed = 6"));
-    let h = write(t.path(), "third.toml", &SMALL.replace("t_final = 0.3", "t_final = 0.25"));
+    let g = write(
+        t.path(),
+        "other.toml",
+        &SMALL.replace("seed = 5", "seed = 6"),
+    );
+    let h = write(
+        t.path(),
+        "third.toml",
+        &SMALL.replace("t_final = 0.3", "t_final = 0.25"),
+    );
     let d = |n: &str| t.path().join(n);
     ok(&sweep(&f, &d("a0"), &["--shard", "0/2"]));
     ok(&sweep(&f, &d("a1"), &["--shard", "1/2"]));
@@ -286,7 +332,10 @@ fn a_killed_sweep_resumes_to_the_uninterrupted_output() {
         .unwrap();
     ok(&o);
     assert!(String::from_utf8_lossy(&o.stderr).contains("--resume"));
-    assert!(!part.join("summary.json").exists(), "stopped before the outputs");
+    assert!(
+        !part.join("summary.json").exists(),
+        "stopped before the outputs"
+    );
     let c: Value =
         serde_json::from_str(&std::fs::read_to_string(part.join("checkpoint.json")).unwrap())
             .unwrap();
@@ -308,9 +357,19 @@ fn a_killed_sweep_resumes_to_the_uninterrupted_output() {
     ok(&o);
     same(&whole, &part);
     // Resuming with another study file is refused.
-    let g = write(t.path(), "other.toml", &SMALL.replace("seed = 5", "seed = 9"));
+    let g = write(
+        t.path(),
+        "other.toml",
+        &SMALL.replace("seed = 5", "seed = 9"),
+    );
     refused(
-        &bin().arg("sweep").arg(&g).arg("--resume").arg(&part).output().unwrap(),
+        &bin()
+            .arg("sweep")
+            .arg(&g)
+            .arg("--resume")
+            .arg(&part)
+            .output()
+            .unwrap(),
         &["other.toml", "not the study of the checkpoint"],
     );
     refused(
@@ -350,12 +409,13 @@ fn bad_study_files_and_flags_are_refused_with_one_line() {
     );
     case(
         "inverted.toml",
-        SMALL.replace(
-            "kind = \"grid\"",
-            "kind = \"lhs\"\npoints = 4",
-        )
-        .replace("values = [0.0, 0.2, 0.4]", "lower = 0.4\nupper = 0.1")
-        .replace("linspace = { from = 400.0, to = 450.0, count = 2 }", "lower = 400.0\nupper = 450.0"),
+        SMALL
+            .replace("kind = \"grid\"", "kind = \"lhs\"\npoints = 4")
+            .replace("values = [0.0, 0.2, 0.4]", "lower = 0.4\nupper = 0.1")
+            .replace(
+                "linspace = { from = 400.0, to = 450.0, count = 2 }",
+                "lower = 400.0\nupper = 450.0",
+            ),
         &["parameters[0].upper", "inverted bounds"],
     );
     case(
@@ -369,7 +429,10 @@ fn bad_study_files_and_flags_are_refused_with_one_line() {
         &["design", "evaluations"],
     );
     let f = write(t.path(), "small.toml", SMALL);
-    refused(&sweep(&f, &out, &["--shard", "5/4"]), &["--shard", "5/4", "does not exist"]);
+    refused(
+        &sweep(&f, &out, &["--shard", "5/4"]),
+        &["--shard", "5/4", "does not exist"],
+    );
     refused(&sweep(&f, &out, &["--shard", "1/0"]), &["--shard"]);
     refused(&sweep(&f, &out, &["--threads", "0"]), &["--threads"]);
     assert!(!out.exists());

@@ -10,11 +10,11 @@
 //! the unsharded run; `timing.json` (wall time, runs per second, threads)
 //! is the shards' summed.
 
+use super::check_out_dir;
 use super::sweep::{
     CheckpointFile, RUNS_FILE, STUDY_FILE, read_checkpoint, write_atomic, write_checkpoint,
     write_timing,
 };
-use super::check_out_dir;
 use crate::error::{CliError, CliResult};
 use crate::output::study as out;
 use rotorsync::study::{Row, Shard, StudyInfo, SweepCheckpoint};
@@ -49,7 +49,9 @@ pub fn merge(args: MergeArgs) -> CliResult {
                     i0.seed
                 )));
             }
-            if info.fingerprint != i0.fingerprint || c.checkpoint.fingerprint != c0.checkpoint.fingerprint {
+            if info.fingerprint != i0.fingerprint
+                || c.checkpoint.fingerprint != c0.checkpoint.fingerprint
+            {
                 return Err(CliError::Input(format!(
                     "{}: a shard of another study file (fingerprint {}, {} has {}): shards of one study only",
                     dir.display(),
@@ -98,12 +100,18 @@ pub fn merge(args: MergeArgs) -> CliResult {
         }
         shards.push((dir.clone(), info, c));
     }
-    let (_, info, c0) = shards.first().ok_or_else(|| CliError::Input("merge: no folders".into()))?;
+    let (_, info, c0) = shards
+        .first()
+        .ok_or_else(|| CliError::Input("merge: no folders".into()))?;
     let info = info.clone();
     let n = c0.checkpoint.shard.count;
     if shards.len() != n {
         let missing: Vec<String> = (0..n)
-            .filter(|i| !shards.iter().any(|(_, _, c)| c.checkpoint.shard.index == *i))
+            .filter(|i| {
+                !shards
+                    .iter()
+                    .any(|(_, _, c)| c.checkpoint.shard.index == *i)
+            })
             .map(|i| format!("{i}/{n}"))
             .collect();
         return Err(CliError::Input(format!(
@@ -175,7 +183,13 @@ pub fn merge(args: MergeArgs) -> CliResult {
             threads += v["threads"].as_u64().unwrap_or(0) as usize;
         }
     }
-    write_timing(dir, info.runs, wall, threads, &format!("merge of {n} shards (wall time and threads summed)"))?;
+    write_timing(
+        dir,
+        info.runs,
+        wall,
+        threads,
+        &format!("merge of {n} shards (wall time and threads summed)"),
+    )?;
     println!(
         "{}: merged {n} shards, {} runs: {} ok, {} diverged, {} invalid -> {}",
         info.name,

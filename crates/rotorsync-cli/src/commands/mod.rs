@@ -3,8 +3,8 @@
 mod check;
 mod claims;
 mod compare;
-mod reproduce;
 mod merge;
+mod reproduce;
 mod run;
 mod sweep;
 mod tune;

@@ -60,21 +60,19 @@ pub fn load_study(file: &Path) -> CliResult<Study> {
     let text = read_text(file)?;
     let stem = file.file_stem().and_then(|s| s.to_str()).unwrap_or("study");
     let dir = base_dir(file);
-    Study::from_toml_str_limited(&text, stem, |p| read_input(&dir.join(p)), limits()).map_err(
-        |e| {
-            CliError::Input(match e {
-                TuneError::Tuning(e) => format!("{}: {e}", file.display()),
-                TuneError::Load { path, reason } => format!(
-                    "{}: field `scenario`: cannot read {}: {reason}",
-                    file.display(),
-                    dir.join(path).display()
-                ),
-                TuneError::Base { path, error } => {
-                    format!("{}: {error}", dir.join(path).display())
-                }
-            })
-        },
-    )
+    Study::from_toml_str_limited(&text, stem, |p| read_input(&dir.join(p)), limits()).map_err(|e| {
+        CliError::Input(match e {
+            TuneError::Tuning(e) => format!("{}: {e}", file.display()),
+            TuneError::Load { path, reason } => format!(
+                "{}: field `scenario`: cannot read {}: {reason}",
+                file.display(),
+                dir.join(path).display()
+            ),
+            TuneError::Base { path, error } => {
+                format!("{}: {error}", dir.join(path).display())
+            }
+        })
+    })
 }
 
 /// Writes `text` to `path` atomically (a temporary file, then renamed).
@@ -112,7 +110,13 @@ pub fn write_checkpoint(dir: &Path, c: &CheckpointFile) -> CliResult {
 }
 
 /// `timing.json`: the machine-dependent figures of a run (or a merge).
-pub fn write_timing(dir: &Path, runs: usize, wall_time_s: f64, threads: usize, what: &str) -> CliResult {
+pub fn write_timing(
+    dir: &Path,
+    runs: usize,
+    wall_time_s: f64,
+    threads: usize,
+    what: &str,
+) -> CliResult {
     crate::output::write_json(
         &dir.join("timing.json"),
         &serde_json::json!({
@@ -266,14 +270,20 @@ pub fn sweep(args: SweepArgs) -> CliResult {
             let dir = args.out.clone();
             std::fs::create_dir_all(&dir)
                 .map_err(|e| CliError::Other(format!("{}: cannot create: {e}", dir.display())))?;
-            let text = serde_json::to_string_pretty(&info)
-                .map_err(|e| CliError::Other(e.to_string()))?;
+            let text =
+                serde_json::to_string_pretty(&info).map_err(|e| CliError::Other(e.to_string()))?;
             write_atomic(&dir.join(STUDY_FILE), &format!("{text}\n"))?;
             let header = out::header_line(&info);
             let p = dir.join(RUNS_FILE);
             std::fs::write(&p, &header)
                 .map_err(|e| CliError::Other(format!("{}: {e}", p.display())))?;
-            (dir, shard_arg.unwrap_or_default(), 0, Vec::new(), header.len() as u64)
+            (
+                dir,
+                shard_arg.unwrap_or_default(),
+                0,
+                Vec::new(),
+                header.len() as u64,
+            )
         }
     };
     let path = dir.join(RUNS_FILE);

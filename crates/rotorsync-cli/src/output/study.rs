@@ -134,7 +134,11 @@ pub fn read_rows(path: &Path, info: &StudyInfo, bytes: Option<u64>) -> CliResult
         let success = match at(m0 + 1) {
             "true" => true,
             "false" => false,
-            _ => return Err(bad(format!("line {line}, column `success`: not true/false"))),
+            _ => {
+                return Err(bad(format!(
+                    "line {line}, column `success`: not true/false"
+                )));
+            }
         };
         let mut values = Vec::with_capacity(np);
         for k in 0..np {
@@ -200,14 +204,39 @@ pub fn write_parquet(path: &Path, info: &StudyInfo, rows: &[Row]) -> CliResult {
             f.push(col(n, PhysicalType::INT64, Repetition::REQUIRED, None)?);
         }
         for p in &info.parameters {
-            f.push(col(&p.path, PhysicalType::DOUBLE, Repetition::REQUIRED, None)?);
+            f.push(col(
+                &p.path,
+                PhysicalType::DOUBLE,
+                Repetition::REQUIRED,
+                None,
+            )?);
         }
         let s = Some(LogicalType::String);
-        f.push(col("status", PhysicalType::BYTE_ARRAY, Repetition::REQUIRED, s.clone())?);
-        f.push(col("success", PhysicalType::BOOLEAN, Repetition::REQUIRED, None)?);
-        f.push(col("t_end", PhysicalType::DOUBLE, Repetition::REQUIRED, None)?);
+        f.push(col(
+            "status",
+            PhysicalType::BYTE_ARRAY,
+            Repetition::REQUIRED,
+            s.clone(),
+        )?);
+        f.push(col(
+            "success",
+            PhysicalType::BOOLEAN,
+            Repetition::REQUIRED,
+            None,
+        )?);
+        f.push(col(
+            "t_end",
+            PhysicalType::DOUBLE,
+            Repetition::REQUIRED,
+            None,
+        )?);
         for n in ["agent", "state", "reason"] {
-            f.push(col(n, PhysicalType::BYTE_ARRAY, Repetition::OPTIONAL, s.clone())?);
+            f.push(col(
+                n,
+                PhysicalType::BYTE_ARRAY,
+                Repetition::OPTIONAL,
+                s.clone(),
+            )?);
         }
         for m in &info.metrics {
             f.push(col(m, PhysicalType::DOUBLE, Repetition::OPTIONAL, None)?);
@@ -237,25 +266,37 @@ pub fn write_parquet(path: &Path, info: &StudyInfo, rows: &[Row]) -> CliResult {
                     _ => r.seed as i64,
                 })
                 .collect();
-            c.typed::<Int64Type>().write_batch(&v, None, None).map(|_| ())
+            c.typed::<Int64Type>()
+                .write_batch(&v, None, None)
+                .map(|_| ())
         } else if k < 4 + np {
             let v: Vec<f64> = rows.iter().map(|r| r.values[k - 4]).collect();
-            c.typed::<DoubleType>().write_batch(&v, None, None).map(|_| ())
+            c.typed::<DoubleType>()
+                .write_batch(&v, None, None)
+                .map(|_| ())
         } else {
             let j = k - 4 - np;
             match j {
                 0 => {
-                    let v: Vec<ByteArray> =
-                        rows.iter().map(|r| ByteArray::from(r.status.name())).collect();
-                    c.typed::<ByteArrayType>().write_batch(&v, None, None).map(|_| ())
+                    let v: Vec<ByteArray> = rows
+                        .iter()
+                        .map(|r| ByteArray::from(r.status.name()))
+                        .collect();
+                    c.typed::<ByteArrayType>()
+                        .write_batch(&v, None, None)
+                        .map(|_| ())
                 }
                 1 => {
                     let v: Vec<bool> = rows.iter().map(|r| r.success).collect();
-                    c.typed::<BoolType>().write_batch(&v, None, None).map(|_| ())
+                    c.typed::<BoolType>()
+                        .write_batch(&v, None, None)
+                        .map(|_| ())
                 }
                 2 => {
                     let v: Vec<f64> = rows.iter().map(|r| r.t_end).collect();
-                    c.typed::<DoubleType>().write_batch(&v, None, None).map(|_| ())
+                    c.typed::<DoubleType>()
+                        .write_batch(&v, None, None)
+                        .map(|_| ())
                 }
                 3..=5 => {
                     let get = |r: &Row| match j {
@@ -346,7 +387,10 @@ fn report(info: &StudyInfo, s: &Summary, plots: &[(PathBuf, String)], dir: &Path
             vec![
                 p.path.clone(),
                 p.axis.as_ref().map_or("drawn by the design".into(), |a| {
-                    a.iter().map(|v| format!("{v}")).collect::<Vec<_>>().join(", ")
+                    a.iter()
+                        .map(|v| format!("{v}"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
                 }),
             ]
         })
@@ -380,10 +424,13 @@ fn report(info: &StudyInfo, s: &Summary, plots: &[(PathBuf, String)], dir: &Path
         "Over the runs where the metric is a number; sd is the sample standard deviation; percentiles by linear interpolation (type 7).",
     );
     r.table(
-        ["metric", "count", "missing", "mean", "sd", "min", "p5", "p25", "p50", "p75", "p95", "max"]
-            .iter()
-            .map(|s| s.to_string())
-            .collect(),
+        [
+            "metric", "count", "missing", "mean", "sd", "min", "p5", "p25", "p50", "p75", "p95",
+            "max",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect(),
         s.metrics
             .iter()
             .map(|m| {

@@ -51,7 +51,13 @@ fn write_figure(stem: &Path, fig: &impl Figure) -> Result<()> {
 fn file_name(metric: &str) -> String {
     metric
         .chars()
-        .map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' })
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
         .collect()
 }
 
@@ -112,7 +118,10 @@ pub fn write_all(
         )?;
         out.push((
             plot::with_ext(&stem, "png"),
-            format!("histogram of {m} over the runs ({} values, {missing} null)", values.len()),
+            format!(
+                "histogram of {m} over the runs ({} values, {missing} null)",
+                values.len()
+            ),
         ));
         let stem = dir.join(format!("ecdf_{name}"));
         write_figure(
@@ -133,8 +142,8 @@ pub fn write_all(
     Ok(out)
 }
 
-fn titled<'a, DB: DrawingBackend>(
-    root: &'a DrawingArea<DB, Shift>,
+fn titled<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
     title: &str,
 ) -> Result<DrawingArea<DB, Shift>> {
     plot::fill_white(root)?;
@@ -208,7 +217,10 @@ impl Figure for BandFigure<'_> {
                 .collect();
             if poly.len() >= 3 {
                 chart
-                    .draw_series(std::iter::once(Polygon::new(poly, BAND.mix(alpha).filled())))
+                    .draw_series(std::iter::once(Polygon::new(
+                        poly,
+                        BAND.mix(alpha).filled(),
+                    )))
                     .map_err(plot::plot_err)?
                     .label(label)
                     .legend(move |(x, y)| {
@@ -261,7 +273,11 @@ fn viridis(t: f64) -> RGBColor {
         (160, 218, 57),
         (253, 231, 37),
     ];
-    let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 };
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     let x = t * (C.len() - 1) as f64;
     let i = (x.floor() as usize).min(C.len() - 2);
     let f = x - i as f64;
@@ -291,12 +307,21 @@ impl Figure for Heatmap<'_> {
             .points
             .iter()
             .map(|p| {
-                let (i, j) = (p.point / cols_ax.len().max(1), p.point % cols_ax.len().max(1));
+                let (i, j) = (
+                    p.point / cols_ax.len().max(1),
+                    p.point % cols_ax.len().max(1),
+                );
                 (i, j, p.metrics[self.k].stats.p50, p.diverged > 0)
             })
             .collect();
-        let lo = cells.iter().filter_map(|c| c.2).fold(f64::INFINITY, f64::min);
-        let hi = cells.iter().filter_map(|c| c.2).fold(f64::NEG_INFINITY, f64::max);
+        let lo = cells
+            .iter()
+            .filter_map(|c| c.2)
+            .fold(f64::INFINITY, f64::min);
+        let hi = cells
+            .iter()
+            .filter_map(|c| c.2)
+            .fold(f64::NEG_INFINITY, f64::max);
         let norm = |v: f64| if hi > lo { (v - lo) / (hi - lo) } else { 0.5 };
         let nx = cols_ax.len() as f64;
         let ny = rows_ax.len() as f64;
@@ -382,7 +407,11 @@ impl Figure for Heatmap<'_> {
             }
         }
         legend
-            .draw(&Text::new("✕ diverged", (10, bottom + 30), (FONT, 16).into_font().color(&DIVERGED)))
+            .draw(&Text::new(
+                "✕ diverged",
+                (10, bottom + 30),
+                (FONT, 16).into_font().color(&DIVERGED),
+            ))
             .map_err(plot::plot_err)?;
         Ok(())
     }
@@ -398,7 +427,11 @@ struct Distribution<'a> {
 
 impl Figure for Distribution<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
-        let what = if self.ecdf { "distribution function" } else { "histogram" };
+        let what = if self.ecdf {
+            "distribution function"
+        } else {
+            "histogram"
+        };
         let body = titled(
             root,
             &format!(
@@ -419,7 +452,11 @@ impl Figure for Distribution<'_> {
             counts[(((x - xr.start) / width) as usize).min(bins - 1)] += 1;
         }
         let most = counts.iter().copied().max().unwrap_or(0).max(1) as f64;
-        let yr = if self.ecdf { 0.0..1.02 } else { 0.0..most * 1.08 };
+        let yr = if self.ecdf {
+            0.0..1.02
+        } else {
+            0.0..most * 1.08
+        };
         let mut chart = ChartBuilder::on(&body)
             .margin(14)
             .margin_right(28)
@@ -435,7 +472,11 @@ impl Figure for Distribution<'_> {
         chart
             .configure_mesh()
             .x_desc(self.metric)
-            .y_desc(if self.ecdf { "fraction of runs ≤ x" } else { "runs" })
+            .y_desc(if self.ecdf {
+                "fraction of runs ≤ x"
+            } else {
+                "runs"
+            })
             .x_label_formatter(&fx)
             .y_label_formatter(&fy)
             .label_style((FONT, 17))
@@ -457,10 +498,19 @@ impl Figure for Distribution<'_> {
                 .map_err(plot::plot_err)?;
         } else {
             chart
-                .draw_series(counts.iter().enumerate().filter(|c| *c.1 > 0).map(|(k, &c)| {
-                    let x0 = xr.start + k as f64 * width;
-                    Rectangle::new([(x0, 0.0), (x0 + width, c as f64)], BAND.mix(0.75).filled())
-                }))
+                .draw_series(
+                    counts
+                        .iter()
+                        .enumerate()
+                        .filter(|c| *c.1 > 0)
+                        .map(|(k, &c)| {
+                            let x0 = xr.start + k as f64 * width;
+                            Rectangle::new(
+                                [(x0, 0.0), (x0 + width, c as f64)],
+                                BAND.mix(0.75).filled(),
+                            )
+                        }),
+                )
                 .map_err(plot::plot_err)?;
         }
         Ok(())

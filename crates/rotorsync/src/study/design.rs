@@ -314,16 +314,16 @@ mod tests {
             assert!(hit.iter().all(|&h| h == 1), "dimension {k}: {hit:?}");
         }
         // Another seed, another design; the same seed, the same one.
-        assert_ne!(
-            Design::lhs(n, ranges.clone(), 12).values(0),
-            d.values(0)
-        );
+        assert_ne!(Design::lhs(n, ranges.clone(), 12).values(0), d.values(0));
         assert_eq!(Design::lhs(n, ranges, 11).values(5), d.values(5));
     }
 
     #[test]
     fn sobol_points_are_the_crates() {
-        let ranges = vec![range(0.0, 1.0, Scale::Linear), range(2.0, 4.0, Scale::Linear)];
+        let ranges = vec![
+            range(0.0, 1.0, Scale::Linear),
+            range(2.0, 4.0, Scale::Linear),
+        ];
         let d = Design::Sobol {
             points: 64,
             ranges,

@@ -242,7 +242,11 @@ impl SweepExecutor {
         observer.on_start(runs, done);
         let t0 = Instant::now();
         while done < runs {
-            if self.stop.as_ref().is_some_and(|f| f.load(Ordering::Relaxed)) {
+            if self
+                .stop
+                .as_ref()
+                .is_some_and(|f| f.load(Ordering::Relaxed))
+            {
                 break;
             }
             let end = (done + batch).min(runs);

@@ -30,7 +30,7 @@ pub mod stats;
 
 pub use design::{Design, Distribution};
 pub use executor::{
-    Shard, SweepCheckpoint, SweepExecutor, SweepObserver, SweepOutcome, SWEEP_CHECKPOINT_FORMAT,
+    SWEEP_CHECKPOINT_FORMAT, Shard, SweepCheckpoint, SweepExecutor, SweepObserver, SweepOutcome,
 };
 pub use stats::{MetricStats, PERCENTILES};
 
@@ -259,7 +259,10 @@ pub struct Study {
 
 /// The base scenario as the messages of a study's probes name it.
 fn probe_error(field: &str, what: &str, e: ScenarioError) -> ScenarioError {
-    ScenarioError::field(field, format!("{what} is not accepted by the scenario: {e}"))
+    ScenarioError::field(
+        field,
+        format!("{what} is not accepted by the scenario: {e}"),
+    )
 }
 
 impl Study {
@@ -296,13 +299,8 @@ impl Study {
         let mut table = parse_toml(src)?;
         let scenario = table.remove("scenario");
         let file: StudyFile = from_value(toml::Value::Table(table), "")?;
-        let base = crate::tune::load_base(
-            scenario,
-            file.overrides.as_ref(),
-            name,
-            &mut load,
-            limits,
-        )?;
+        let base =
+            crate::tune::load_base(scenario, file.overrides.as_ref(), name, &mut load, limits)?;
         let Some(df) = &file.design else {
             return Err(ScenarioError::field(
                 "design",
@@ -413,7 +411,9 @@ impl Study {
                 if n == 0 {
                     return Err(field(
                         "parameters",
-                        format!("empty design: a {kind} design needs at least one [[parameters]] table"),
+                        format!(
+                            "empty design: a {kind} design needs at least one [[parameters]] table"
+                        ),
                     ));
                 }
                 let mut ranges = Vec::new();
@@ -422,7 +422,10 @@ impl Study {
                 }
                 if kind == "lhs" {
                     if points > u32::MAX as usize {
-                        return Err(field("design.points", format!("at most {} points", u32::MAX)));
+                        return Err(field(
+                            "design.points",
+                            format!("at most {} points", u32::MAX),
+                        ));
                     }
                     Design::lhs(points, ranges, file.seed)
                 } else {
@@ -753,7 +756,11 @@ fn grid_axis(k: usize, p: &ParamFile) -> Result<Vec<f64>, TuneError> {
             ));
         }
     }
-    let given = [p.values.is_some(), p.linspace.is_some(), p.logspace.is_some()];
+    let given = [
+        p.values.is_some(),
+        p.linspace.is_some(),
+        p.logspace.is_some(),
+    ];
     if given.iter().filter(|g| **g).count() != 1 {
         return Err(err(
             "path",
@@ -762,7 +769,10 @@ fn grid_axis(k: usize, p: &ParamFile) -> Result<Vec<f64>, TuneError> {
     }
     let axis = if let Some(v) = &p.values {
         if v.is_empty() {
-            return Err(err("values", "empty design: give at least one value".into()));
+            return Err(err(
+                "values",
+                "empty design: give at least one value".into(),
+            ));
         }
         v.clone()
     } else {

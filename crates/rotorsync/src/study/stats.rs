@@ -125,8 +125,14 @@ mod tests {
         assert_eq!(s.p75, Some(4.0));
         assert!((s.p95.unwrap() - 8.8).abs() < 1e-12);
         let one = MetricStats::of([Some(7.0)]);
-        assert_eq!((one.mean, one.sd, one.p5, one.p95), (Some(7.0), None, Some(7.0), Some(7.0)));
+        assert_eq!(
+            (one.mean, one.sd, one.p5, one.p95),
+            (Some(7.0), None, Some(7.0), Some(7.0))
+        );
         let none = MetricStats::of([None, None]);
-        assert_eq!((none.count, none.missing, none.mean, none.p50), (0, 2, None, None));
+        assert_eq!(
+            (none.count, none.missing, none.mean, none.p50),
+            (0, 2, None, None)
+        );
     }
 }

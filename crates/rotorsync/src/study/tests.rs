@@ -68,8 +68,11 @@ fn a_grid_study_has_its_count_order_and_seeds() {
     assert_ne!(s.run_seed(2, 1), s.run_seed(2, 0));
     assert_ne!(s.run_seed(2, 1), s.run_seed(3, 1));
     // Per-replicate seeds: the same at every point.
-    let c = load(&GRID.replace("replicates = 2", "replicates = 2\nseeds = \"per-replicate\""))
-        .unwrap();
+    let c = load(&GRID.replace(
+        "replicates = 2",
+        "replicates = 2\nseeds = \"per-replicate\"",
+    ))
+    .unwrap();
     assert_eq!(c.run_seed(2, 1), c.run_seed(3, 1));
     assert_ne!(c.run_seed(2, 1), c.run_seed(2, 0));
 }
@@ -90,14 +93,26 @@ fn run_point_is_pure_and_reads_the_metrics() {
 #[test]
 fn bad_study_files_are_refused_with_the_field() {
     for (src, want) in [
-        (GRID.replace("consensus.K_x", "consensus.nope"), "parameters[1]"),
-        (GRID.replace("values = [3.0, 4.0]", "values = []"), "`parameters[0].values`: empty design"),
+        (
+            GRID.replace("consensus.K_x", "consensus.nope"),
+            "parameters[1]",
+        ),
+        (
+            GRID.replace("values = [3.0, 4.0]", "values = []"),
+            "`parameters[0].values`: empty design",
+        ),
         (
             GRID.replace("count = 3", "count = 0"),
             "`parameters[1].linspace.count`: empty design",
         ),
-        (GRID.replace("kind = \"grid\"", "kind = \"maze\""), "`design.kind`"),
-        (GRID.replace("replicates = 2", "replicates = 0"), "`design.replicates`"),
+        (
+            GRID.replace("kind = \"grid\"", "kind = \"maze\""),
+            "`design.kind`",
+        ),
+        (
+            GRID.replace("replicates = 2", "replicates = 0"),
+            "`design.replicates`",
+        ),
         (GRID.replace("\"opi\"", "\"opi.x\""), "`metrics[1]`"),
         (GRID.replace("seed = 3", "seed = 3\nbogus = 1"), "bogus"),
         (
@@ -175,7 +190,12 @@ upper = 5.0
 fn shards_partition_the_runs() {
     let s: Shard = "2/4".parse().unwrap();
     assert_eq!((s.index, s.count), (2, 4));
-    assert!("5/4".parse::<Shard>().unwrap_err().contains("does not exist"));
+    assert!(
+        "5/4"
+            .parse::<Shard>()
+            .unwrap_err()
+            .contains("does not exist")
+    );
     assert!("4/4".parse::<Shard>().is_err());
     assert!("1/0".parse::<Shard>().is_err());
     assert!("x".parse::<Shard>().is_err());
@@ -218,8 +238,14 @@ fn the_executor_hands_rows_in_order_whatever_the_threads_and_resumes() {
     };
     let (one, o1) = run(1, 5, None, 0);
     assert!(o1.complete());
-    assert_eq!(one.0.iter().map(|r| r.run).collect::<Vec<_>>(), (0..12).collect::<Vec<_>>());
-    assert_eq!(one.1.iter().map(|c| c.done).collect::<Vec<_>>(), vec![5, 10, 12]);
+    assert_eq!(
+        one.0.iter().map(|r| r.run).collect::<Vec<_>>(),
+        (0..12).collect::<Vec<_>>()
+    );
+    assert_eq!(
+        one.1.iter().map(|c| c.done).collect::<Vec<_>>(),
+        vec![5, 10, 12]
+    );
     let (two, _) = run(2, 3, None, 0);
     assert_eq!(one.0, two.0);
     // Interrupted after 6, resumed from 6: the same rows.
@@ -235,7 +261,10 @@ fn the_executor_hands_rows_in_order_whatever_the_threads_and_resumes() {
         .threads(2)
         .run(&s, Shard { index: 1, count: 5 }, 0, &mut c)
         .unwrap();
-    assert_eq!(c.0.iter().map(|r| r.run).collect::<Vec<_>>(), vec![1, 6, 11]);
+    assert_eq!(
+        c.0.iter().map(|r| r.run).collect::<Vec<_>>(),
+        vec![1, 6, 11]
+    );
     for r in &c.0 {
         assert_eq!(r, &one.0[r.run]);
     }

@@ -524,12 +524,12 @@ where
     if let Some(over) = overrides {
         // The base file must be valid on its own: its errors name it.
         if let ScenarioSource::File(p) = &source {
-            Scenario::from_table_limited(base.clone(), &base_name, limits).map_err(
-                |error| TuneError::Base {
+            Scenario::from_table_limited(base.clone(), &base_name, limits).map_err(|error| {
+                TuneError::Base {
                     path: p.clone(),
                     error,
-                },
-            )?;
+                }
+            })?;
         }
         let mut v = toml::Value::Table(base);
         crate::scenario::merge_into(&mut v, &toml::Value::Table(over.clone()));
@@ -544,23 +544,25 @@ where
             )
         })?;
     }
-    let base_scenario = Scenario::from_table_limited(base.clone(), &base_name, limits)
-        .map_err(|error| match &source {
-            ScenarioSource::File(p) => TuneError::Base {
-                path: p.clone(),
-                error,
-            },
-            ScenarioSource::Inline => TuneError::Tuning(match error {
-                ScenarioError::Field { field, reason } => ScenarioError::field(
-                    if field.is_empty() {
-                        "scenario".to_string()
-                    } else {
-                        format!("scenario.{field}")
-                    },
-                    reason,
-                ),
-                other => other,
-            }),
+    let base_scenario =
+        Scenario::from_table_limited(base.clone(), &base_name, limits).map_err(|error| {
+            match &source {
+                ScenarioSource::File(p) => TuneError::Base {
+                    path: p.clone(),
+                    error,
+                },
+                ScenarioSource::Inline => TuneError::Tuning(match error {
+                    ScenarioError::Field { field, reason } => ScenarioError::field(
+                        if field.is_empty() {
+                            "scenario".to_string()
+                        } else {
+                            format!("scenario.{field}")
+                        },
+                        reason,
+                    ),
+                    other => other,
+                }),
+            }
         })?;
     Ok(BaseScenario {
         source,

@@ -238,6 +238,9 @@ pub fn set_integer(table: &mut toml::Table, path: &str, value: i64) -> Result<()
         };
         i += 1;
     }
-    cur.insert(segs[segs.len() - 1].to_string(), toml::Value::Integer(value));
+    cur.insert(
+        segs[segs.len() - 1].to_string(),
+        toml::Value::Integer(value),
+    );
     Ok(())
 }
