@@ -14,7 +14,8 @@ pub struct Cli {
     /// Raise (or lower) a budget checked before any work, NAME=VALUE,
     /// repeatable: input_bytes, agents, edges, steps, agent_steps,
     /// trace_values, pairs, population, generations, evaluations,
-    /// tune_agent_steps (defaults and meaning: docs/scenario.md, "Limits").
+    /// tune_agent_steps (defaults and meaning: docs/scenario.md, "Limits";
+    /// a study's runs count as evaluations: docs/studies.md).
     #[arg(long = "limit", value_name = "NAME=VALUE", global = true)]
     pub limits: Vec<String>,
 }

@@ -277,13 +277,24 @@ pub fn sweep(args: SweepArgs) -> CliResult {
             let p = dir.join(RUNS_FILE);
             std::fs::write(&p, &header)
                 .map_err(|e| CliError::Other(format!("{}: {e}", p.display())))?;
-            (
-                dir,
-                shard_arg.unwrap_or_default(),
-                0,
-                Vec::new(),
-                header.len() as u64,
-            )
+            let shard = shard_arg.unwrap_or_default();
+            // A checkpoint from the start: a sweep killed in its first
+            // batch resumes too.
+            write_checkpoint(
+                &dir,
+                &CheckpointFile {
+                    checkpoint: SweepCheckpoint {
+                        format: rotorsync::study::SWEEP_CHECKPOINT_FORMAT,
+                        fingerprint: study.fingerprint().to_string(),
+                        seed: info.seed,
+                        shard,
+                        runs: shard.len(info.runs),
+                        done: 0,
+                    },
+                    csv_bytes: header.len() as u64,
+                },
+            )?;
+            (dir, shard, 0, Vec::new(), header.len() as u64)
         }
     };
     let path = dir.join(RUNS_FILE);

@@ -221,6 +221,49 @@ impl SweepExecutor {
     where
         O: SweepObserver + Sync + ?Sized,
     {
+        let runs = shard.len(study.runs());
+        self.run_list(study, shard, runs, &|k| shard.run(k), done, observer)
+    }
+
+    /// Runs the runs `indices` (each `< study.runs()`) of `study` from the
+    /// `done`-th on, handing their rows to `observer` in the order of
+    /// `indices`; checkpoints count positions in `indices` (their `shard`
+    /// is `0/1`). For front ends that choose the runs themselves.
+    ///
+    /// # Errors
+    /// As [`SweepExecutor::run`].
+    pub fn run_indices<O>(
+        &self,
+        study: &Study,
+        indices: &[usize],
+        done: usize,
+        observer: &mut O,
+    ) -> Result<SweepOutcome, ExecError>
+    where
+        O: SweepObserver + Sync + ?Sized,
+    {
+        self.run_list(
+            study,
+            Shard::default(),
+            indices.len(),
+            &|k| indices[k],
+            done,
+            observer,
+        )
+    }
+
+    fn run_list<O>(
+        &self,
+        study: &Study,
+        shard: Shard,
+        runs: usize,
+        index: &(dyn Fn(usize) -> usize + Sync),
+        done: usize,
+        observer: &mut O,
+    ) -> Result<SweepOutcome, ExecError>
+    where
+        O: SweepObserver + Sync + ?Sized,
+    {
         let pool = match self.threads {
             Some(0) => return Err(ExecError::NoThreads),
             Some(threads) => Some(
@@ -236,7 +279,6 @@ impl SweepExecutor {
             rayon::ThreadPool::current_num_threads,
         );
         let batch = self.batch.unwrap_or(32 * threads).max(1);
-        let runs = shard.len(study.runs());
         let mut done = done.min(runs);
         let start = done;
         observer.on_start(runs, done);
@@ -255,7 +297,7 @@ impl SweepExecutor {
                 (done..end)
                     .into_par_iter()
                     .map(|k| {
-                        let row = study.run_point(shard.run(k));
+                        let row = study.run_point(index(k));
                         obs.on_run();
                         row
                     })

@@ -268,6 +268,18 @@ fn the_executor_hands_rows_in_order_whatever_the_threads_and_resumes() {
     for r in &c.0 {
         assert_eq!(r, &one.0[r.run]);
     }
+    // Chosen runs, in the order given.
+    let mut c = Collect(Vec::new(), Vec::new());
+    SweepExecutor::new()
+        .threads(2)
+        .batch(2)
+        .run_indices(&s, &[9, 2, 4], 0, &mut c)
+        .unwrap();
+    assert_eq!(
+        c.0,
+        vec![one.0[9].clone(), one.0[2].clone(), one.0[4].clone()]
+    );
+    assert_eq!(c.1.last().map(|c| c.done), Some(3));
 }
 
 #[test]
