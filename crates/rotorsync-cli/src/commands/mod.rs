@@ -4,8 +4,10 @@ mod check;
 mod claims;
 mod compare;
 mod links;
+mod merge;
 mod reproduce;
 mod run;
+mod sweep;
 mod tune;
 pub mod view;
 
@@ -80,6 +82,8 @@ pub fn dispatch(cli: Cli) -> CliResult {
             out,
             max_frames,
         } => view::view(&dir, out.as_deref(), max_frames),
+        Command::Sweep(args) => sweep::sweep(args),
+        Command::Merge(args) => merge::merge(args),
     }
 }
 
