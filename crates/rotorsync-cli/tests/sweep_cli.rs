@@ -4,6 +4,7 @@
 //! second, threads).
 
 use assert_cmd::Command;
+use rotorsync::Channel;
 use serde_json::Value;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -461,10 +462,31 @@ fn the_shipped_studies_load_and_the_grid_runs() {
     ok(&sweep(&root.join("latency_loss.toml"), &out, &[]));
     let s = summary(&out);
     let points = s["summary"]["points"].as_array().unwrap();
-    assert_eq!(points.len(), 15);
-    // The predicted margin: zero latency converges, one control period diverges.
+    assert_eq!(points.len(), 18);
+    // The predicted margin (the library's, for the base at the study's
+    // dt = 0.1 ms): latencies up to the periods the sampled loop tolerates
+    // converge, longer ones diverge, whatever the loss.
+    let base = std::fs::read_to_string(root.join("../paper/consensus.toml"))
+        .unwrap()
+        .replace("dt = 0.001", "dt = 0.0001");
+    let sc = rotorsync::Scenario::from_toml_str(&base, "base").unwrap();
+    let m = rotorsync::graph::delay::graph_delay_margins(
+        &sc,
+        0,
+        rotorsync::graph::delay::Analysis::Dense,
+    )
+    .unwrap();
+    let tolerated = Channel::ALL
+        .into_iter()
+        .map(|c| m.channels[c].sampled.tolerated())
+        .fold(f64::INFINITY, f64::min);
+    assert!((tolerated - 0.0011).abs() < 1e-12, "{tolerated}");
+    let mut both = [false; 2];
     for p in points {
         let latency = p["values"][0].as_f64().unwrap();
-        assert_eq!(p["diverged"].as_u64().unwrap() > 0, latency > 0.0, "{p}");
+        let beyond = latency > tolerated + 1e-12;
+        both[usize::from(beyond)] = true;
+        assert_eq!(p["diverged"].as_u64().unwrap() > 0, beyond, "{p}");
     }
+    assert_eq!(both, [true, true], "points on both sides of the margin");
 }
