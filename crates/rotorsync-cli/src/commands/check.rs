@@ -481,7 +481,7 @@ fn graph_summary(s_: &mut String, sc: &Scenario, k: usize, g: &Digraph, follower
 }
 
 /// A duration in s or ms, 5 significant digits.
-fn fmt_duration(t: f64) -> String {
+pub(super) fn fmt_duration(t: f64) -> String {
     if !t.is_finite() {
         "∞".to_string()
     } else if t >= 1.0 || t == 0.0 {

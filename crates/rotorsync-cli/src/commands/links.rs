@@ -8,6 +8,7 @@
 //! section is measured or computed when the report is written; the words
 //! around them are chosen from the results.
 
+use super::check::fmt_duration as duration;
 use super::claims::{ClaimDecl, Done};
 use crate::error::{CliError, CliResult};
 use crate::output;
@@ -202,17 +203,6 @@ fn run(sc: Scenario, trace: bool) -> CliResult<Done> {
     let mut res = output::simulate(&sc, trace)?;
     let trace = res.trace.take().unwrap_or_default();
     Ok(Done { sc, res, trace })
-}
-
-/// "1.1622 ms", "1.9396 s".
-fn duration(t: f64) -> String {
-    if !t.is_finite() {
-        "any".into()
-    } else if t < 1.0 {
-        format!("{:.4} ms", t * 1e3)
-    } else {
-        format!("{t:.4} s")
-    }
 }
 
 fn uniform_cell(m: &DelayMargin) -> String {

@@ -264,20 +264,7 @@ impl SweepExecutor {
     where
         O: SweepObserver + Sync + ?Sized,
     {
-        let pool = match self.threads {
-            Some(0) => return Err(ExecError::NoThreads),
-            Some(threads) => Some(
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .build()
-                    .map_err(|source| ExecError::ThreadPool { threads, source })?,
-            ),
-            None => None,
-        };
-        let threads = pool.as_ref().map_or_else(
-            rayon::current_num_threads,
-            rayon::ThreadPool::current_num_threads,
-        );
+        let (pool, threads) = crate::tune::executor::thread_pool(self.threads)?;
         let batch = self.batch.unwrap_or(32 * threads).max(1);
         let mut done = done.min(runs);
         let start = done;

@@ -448,6 +448,28 @@ pub enum ExecError {
     Observer(ObserverError),
 }
 
+/// The pool of `threads` workers (`None`: the global rayon pool, no pool
+/// built) and the number of threads it runs on; 0 threads is refused.
+pub(crate) fn thread_pool(
+    threads: Option<usize>,
+) -> Result<(Option<rayon::ThreadPool>, usize), ExecError> {
+    let pool = match threads {
+        Some(0) => return Err(ExecError::NoThreads),
+        Some(threads) => Some(
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .map_err(|source| ExecError::ThreadPool { threads, source })?,
+        ),
+        None => None,
+    };
+    let n = pool.as_ref().map_or_else(
+        rayon::current_num_threads,
+        rayon::ThreadPool::current_num_threads,
+    );
+    Ok((pool, n))
+}
+
 /// Evaluates `candidates` in parallel on `pool` (the global rayon pool if
 /// `None`), calling `on_each` after each evaluation; the results are in the
 /// candidates' order, whatever the number of threads.
@@ -531,20 +553,7 @@ impl Executor {
         F: Fn(&[f64]) -> f64 + Sync,
         O: Observer + Sync + ?Sized,
     {
-        let pool = match self.threads {
-            Some(0) => return Err(ExecError::NoThreads),
-            Some(threads) => Some(
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .build()
-                    .map_err(|source| ExecError::ThreadPool { threads, source })?,
-            ),
-            None => None,
-        };
-        let threads = pool.as_ref().map_or_else(
-            rayon::current_num_threads,
-            rayon::ThreadPool::current_num_threads,
-        );
+        let (pool, threads) = thread_pool(self.threads)?;
         let dim = run.optimizer.dim();
         let plan = Plan {
             planned_evaluations: run.config.planned_evaluations(dim),
