@@ -17,8 +17,10 @@
 //! - [`tune`]: the library's executor with a progress callback and a stop
 //!   flag; the same result as `rotorsync tune` for a seed.
 //!
-//! `sweep` (issue 12's studies) slots in as one more module function here
-//! and in `python/rotorsync/__init__.py`.
+//! - [`study`]: studies (`Study`, `sweep`, `SweepWriter`, `SweepResult`),
+//!   the rows and files of `rotorsync sweep`.
+
+mod study;
 
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods};
 use pyo3::create_exception;
@@ -1290,6 +1292,10 @@ fn check<'py>(py: Python<'py>, scenario: &Bound<'py, PyAny>) -> PyResult<Bound<'
 
 // ----------------------------------------------------------------- tune
 
+fn tune_err(msg: String) -> PyErr {
+    TuneError::new_err(msg)
+}
+
 /// The result of `tune`: the best point (as the CLI's `summary.json`'s
 /// `best`), the history, the run's counters.
 #[pyclass(name = "TuneResult", module = "rotorsync", frozen, get_all)]
@@ -1372,7 +1378,16 @@ impl Observer for PyObserver {
     }
 }
 
-fn tune_error(py: Python<'_>, file: &str, base_dir: &Path, e: LibTuneError) -> PyErr {
+/// The error of a file loaded with its base scenario (a tuning or a study
+/// file): `new` makes the exception (TuneError, StudyError) from the CLI's
+/// one-line message; `source`, `field` and `reason` are set on it.
+fn file_error(
+    py: Python<'_>,
+    new: fn(String) -> PyErr,
+    file: &str,
+    base_dir: &Path,
+    e: LibTuneError,
+) -> PyErr {
     let (msg, field, reason) = match e {
         LibTuneError::Tuning(e) => {
             let (field, reason) = match &e {
@@ -1401,15 +1416,17 @@ fn tune_error(py: Python<'_>, file: &str, base_dir: &Path, e: LibTuneError) -> P
             )
         }
     };
-    let err = TuneError::new_err(msg);
+    let err = new(msg);
     set(&err, py, "source", file.to_string());
     set(&err, py, "field", field);
     set(&err, py, "reason", reason);
     err
 }
 
-fn plain_tune_error(py: Python<'_>, file: &str, msg: String) -> PyErr {
-    let err = TuneError::new_err(format!("{file}: {msg}"));
+/// An error about a file as a whole (`new`: its exception), with
+/// `source`, `field` (None) and `reason` set.
+fn plain_error(py: Python<'_>, new: fn(String) -> PyErr, file: &str, msg: String) -> PyErr {
+    let err = new(format!("{file}: {msg}"));
     set(&err, py, "source", file.to_string());
     set(&err, py, "field", None::<String>);
     set(&err, py, "reason", msg);
@@ -1443,7 +1460,7 @@ fn tune(
     use rotorsync::tune::TuningProblem;
     let limits = limits_arg(limits)?;
     let shown = file.display().to_string();
-    let text = read_input(&file, &limits).map_err(|e| plain_tune_error(py, &shown, e))?;
+    let text = read_input(&file, &limits).map_err(|e| plain_error(py, tune_err, &shown, e))?;
     let stem = file
         .file_stem()
         .and_then(|s| s.to_str())
@@ -1459,7 +1476,7 @@ fn tune(
         |p| read_input(&dir.join(p), &limits),
         &limits,
     )
-    .map_err(|e| tune_error(py, &shown, &dir, e))?;
+    .map_err(|e| file_error(py, tune_err, &shown, &dir, e))?;
     let threads = match threads {
         Some(0) => return Err(PyValueError::new_err("threads: must be at least 1")),
         Some(n) => n,
@@ -1468,17 +1485,19 @@ fn tune(
     let cfg = problem
         .optimizer
         .with_overrides(problem.dim(), optimizer.as_deref(), population, generations)
-        .map_err(|e| plain_tune_error(py, &shown, format!("optimizer: {e}")))?;
+        .map_err(|e| plain_error(py, tune_err, &shown, format!("optimizer: {e}")))?;
     problem.check_budget(&cfg).map_err(|e| {
-        plain_tune_error(
+        plain_error(
             py,
+            tune_err,
             &shown,
             format!("population/generations: {e} (optimizer {})", cfg.kind()),
         )
     })?;
     cfg.build(problem.dim(), 0, None).map_err(|e| {
-        plain_tune_error(
+        plain_error(
             py,
+            tune_err,
             &shown,
             format!("population/generations: {e} (optimizer {})", cfg.kind()),
         )
@@ -1486,7 +1505,7 @@ fn tune(
     let seed = seed.unwrap_or(problem.seed);
     let mut run = problem
         .start(&cfg, seed)
-        .map_err(|e| plain_tune_error(py, &shown, e.to_string()))?
+        .map_err(|e| plain_error(py, tune_err, &shown, e.to_string()))?
         .with_label(shown.clone());
     let stop = Arc::new(AtomicBool::new(false));
     let mut observer = PyObserver {
@@ -1520,11 +1539,12 @@ fn tune(
     }
     let outcome = outcome.map_err(|e| match e {
         ExecError::NoThreads => PyValueError::new_err("threads: must be at least 1"),
-        other => plain_tune_error(py, &shown, other.to_string()),
+        other => plain_error(py, tune_err, &shown, other.to_string()),
     })?;
     let (Some((best_eval, best_x, best_objective)), Some(base)) = (best, base) else {
-        return Err(plain_tune_error(
+        return Err(plain_error(
             py,
+            tune_err,
             &shown,
             format!(
                 "the run stopped before the optimizer finished ({:?})",
@@ -1594,5 +1614,5 @@ fn _rotorsync(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(tune, m)?)?;
     m.add("STATE_NAMES", STATE_NAMES.to_vec())?;
     m.add("TRACE_COLUMNS", rotorsync::sim::AGENT_COLUMNS.to_vec())?;
-    Ok(())
+    study::register(m)
 }

@@ -17,7 +17,7 @@ use super::sweep::{
 };
 use crate::error::{CliError, CliResult};
 use crate::output::study as out;
-use rotorsync::study::{Row, Shard, StudyInfo, SweepCheckpoint};
+use rotorsync::study::{Row, Shard, StudyInfo};
 
 pub use crate::cli::MergeArgs;
 
@@ -155,22 +155,14 @@ pub fn merge(args: MergeArgs) -> CliResult {
     let dir = &args.out;
     std::fs::create_dir_all(dir)
         .map_err(|e| CliError::Other(format!("{}: cannot create: {e}", dir.display())))?;
-    let text = serde_json::to_string_pretty(&info).map_err(|e| CliError::Other(e.to_string()))?;
-    write_atomic(&dir.join(STUDY_FILE), &format!("{text}\n"))?;
+    write_atomic(
+        &dir.join(STUDY_FILE),
+        &rotorsync::study::rows::study_json(&info),
+    )?;
     let csv_bytes = out::write_csv(&dir.join(RUNS_FILE), &info, &rows)?;
     write_checkpoint(
         dir,
-        &CheckpointFile {
-            checkpoint: SweepCheckpoint {
-                format: rotorsync::study::SWEEP_CHECKPOINT_FORMAT,
-                fingerprint: info.fingerprint.clone(),
-                seed: info.seed,
-                shard: Shard::default(),
-                runs: info.runs,
-                done: info.runs,
-            },
-            csv_bytes,
-        },
+        &CheckpointFile::finished(&info, Shard::default(), csv_bytes),
     )?;
     let summary = out::write_results(dir, &info, &rows)?;
     // The shards' timing, summed.

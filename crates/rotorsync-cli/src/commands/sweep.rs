@@ -19,7 +19,6 @@ use crate::error::{CliError, CliResult};
 use crate::output::study as out;
 use rotorsync::study::{Row, Shard, Study, SweepCheckpoint, SweepExecutor, SweepObserver};
 use rotorsync::tune::{ExecError, ObserverError, TuneError};
-use serde::{Deserialize, Serialize};
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 
@@ -37,16 +36,7 @@ pub const STUDY_FILE: &str = "study.json";
 /// The rows.
 pub const RUNS_FILE: &str = "runs.csv";
 
-/// `checkpoint.json`: the library's checkpoint and the length of
-/// `runs.csv` that holds its rows.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct CheckpointFile {
-    /// Where the shard stands.
-    #[serde(flatten)]
-    pub checkpoint: SweepCheckpoint,
-    /// Bytes of `runs.csv` (header and the `done` rows).
-    pub csv_bytes: u64,
-}
+pub use rotorsync::study::CheckpointFile;
 
 fn base_dir(file: &Path) -> PathBuf {
     match file.parent() {
@@ -91,22 +81,15 @@ pub fn read_checkpoint(dir: &Path) -> CliResult<CheckpointFile> {
     let bad = |why: String| CliError::Input(format!("{}: {why}", path.display()));
     let text = std::fs::read_to_string(&path)
         .map_err(|e| bad(format!("cannot read the checkpoint of a study: {e}")))?;
-    let c: CheckpointFile =
-        serde_json::from_str(&text).map_err(|e| bad(format!("not a study checkpoint: {e}")))?;
-    if c.checkpoint.format != rotorsync::study::SWEEP_CHECKPOINT_FORMAT {
-        return Err(bad(format!(
-            "checkpoint format {} is not supported (this version reads {})",
-            c.checkpoint.format,
-            rotorsync::study::SWEEP_CHECKPOINT_FORMAT
-        )));
-    }
-    Ok(c)
+    rotorsync::study::rows::parse_checkpoint(&text).map_err(bad)
 }
 
 /// Writes `DIR/checkpoint.json` atomically.
 pub fn write_checkpoint(dir: &Path, c: &CheckpointFile) -> CliResult {
-    let text = serde_json::to_string_pretty(c).map_err(|e| CliError::Other(e.to_string()))?;
-    write_atomic(&dir.join(CHECKPOINT_FILE), &format!("{text}\n"))
+    write_atomic(
+        &dir.join(CHECKPOINT_FILE),
+        &rotorsync::study::rows::checkpoint_json(c),
+    )
 }
 
 /// `timing.json`: the machine-dependent figures of a run (or a merge).
@@ -270,9 +253,10 @@ pub fn sweep(args: SweepArgs) -> CliResult {
             let dir = args.out.clone();
             std::fs::create_dir_all(&dir)
                 .map_err(|e| CliError::Other(format!("{}: cannot create: {e}", dir.display())))?;
-            let text =
-                serde_json::to_string_pretty(&info).map_err(|e| CliError::Other(e.to_string()))?;
-            write_atomic(&dir.join(STUDY_FILE), &format!("{text}\n"))?;
+            write_atomic(
+                &dir.join(STUDY_FILE),
+                &rotorsync::study::rows::study_json(&info),
+            )?;
             let header = out::header_line(&info);
             let p = dir.join(RUNS_FILE);
             std::fs::write(&p, &header)

@@ -12,68 +12,12 @@ use parquet::data_type::{BoolType, ByteArray, ByteArrayType, DoubleType, Int64Ty
 use parquet::file::properties::WriterProperties;
 use parquet::file::writer::SerializedFileWriter;
 use parquet::schema::types::Type;
-use rotorsync::study::{Row, Status, StudyInfo, Summary};
-use serde_json::json;
+use rotorsync::study::rows::LEAD;
+use rotorsync::study::{Row, StudyInfo, Summary};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-/// The fixed columns before the parameters.
-const LEAD: [&str; 4] = ["run", "point", "replicate", "seed"];
-/// The fixed columns between the parameters and the metrics.
-const MID: [&str; 6] = ["status", "success", "t_end", "agent", "state", "reason"];
-
-/// The header of `runs.csv`: run, point, replicate, seed, the parameter
-/// paths, status, success, t_end, agent, state, reason, the metric paths.
-pub fn header(info: &StudyInfo) -> Vec<String> {
-    LEAD.iter()
-        .map(|s| s.to_string())
-        .chain(info.parameters.iter().map(|p| p.path.clone()))
-        .chain(MID.iter().map(|s| s.to_string()))
-        .chain(info.metrics.iter().cloned())
-        .collect()
-}
-
-fn csv_bytes(record: &[String]) -> Vec<u8> {
-    let mut w = csv::WriterBuilder::new()
-        .has_headers(false)
-        .from_writer(Vec::new());
-    // Writing to memory cannot fail.
-    let _ = w.write_record(record);
-    w.into_inner().unwrap_or_default()
-}
-
-/// The header line of `runs.csv`.
-pub fn header_line(info: &StudyInfo) -> Vec<u8> {
-    csv_bytes(&header(info))
-}
-
-/// A number as the CSV holds it: Rust's shortest representation that reads
-/// back to the same bits (null: empty).
-fn number(v: Option<f64>) -> String {
-    match v {
-        Some(v) if v.is_finite() => format!("{v}"),
-        _ => String::new(),
-    }
-}
-
-/// One line of `runs.csv`.
-pub fn row_line(row: &Row) -> Vec<u8> {
-    let mut rec: Vec<String> = vec![
-        row.run.to_string(),
-        row.point.to_string(),
-        row.replicate.to_string(),
-        row.seed.to_string(),
-    ];
-    rec.extend(row.values.iter().map(|v| number(Some(*v))));
-    rec.push(row.status.name().to_string());
-    rec.push(row.success.to_string());
-    rec.push(number(Some(row.t_end)));
-    rec.push(row.agent.clone().unwrap_or_default());
-    rec.push(row.state.clone().unwrap_or_default());
-    rec.push(row.reason.clone().unwrap_or_default());
-    rec.extend(row.metrics.iter().map(|v| number(*v)));
-    csv_bytes(&rec)
-}
+pub use rotorsync::study::rows::{header_line, row_line};
 
 /// Reads the rows of `runs.csv` (the first `bytes` bytes, which end on a
 /// line: what a checkpoint covers); errors name the file and line.
@@ -90,80 +34,7 @@ pub fn read_rows(path: &Path, info: &StudyInfo, bytes: Option<u64>) -> CliResult
         }
         None => &data[..],
     };
-    let mut r = csv::ReaderBuilder::new()
-        .has_headers(true)
-        .from_reader(data);
-    let want = header(info);
-    let got: Vec<String> = r
-        .headers()
-        .map_err(|e| bad(e.to_string()))?
-        .iter()
-        .map(str::to_string)
-        .collect();
-    if got != want {
-        return Err(bad(format!(
-            "its header is not the study's ({} columns, {} expected)",
-            got.len(),
-            want.len()
-        )));
-    }
-    let np = info.parameters.len();
-    let mut rows = Vec::new();
-    for (line, rec) in r.records().enumerate() {
-        let line = line + 2;
-        let rec = rec.map_err(|e| bad(format!("line {line}: {e}")))?;
-        let at = |k: usize| rec.get(k).unwrap_or("");
-        let int = |k: usize| -> CliResult<u64> {
-            at(k)
-                .parse()
-                .map_err(|_| bad(format!("line {line}, column `{}`: not an integer", want[k])))
-        };
-        let opt = |k: usize| -> CliResult<Option<f64>> {
-            let s = at(k);
-            if s.is_empty() {
-                return Ok(None);
-            }
-            s.parse()
-                .map(Some)
-                .map_err(|_| bad(format!("line {line}, column `{}`: not a number", want[k])))
-        };
-        let text = |k: usize| Some(at(k).to_string()).filter(|s| !s.is_empty());
-        let m0 = 4 + np;
-        let status = Status::from_name(at(m0))
-            .ok_or_else(|| bad(format!("line {line}, column `status`: unknown status")))?;
-        let success = match at(m0 + 1) {
-            "true" => true,
-            "false" => false,
-            _ => {
-                return Err(bad(format!(
-                    "line {line}, column `success`: not true/false"
-                )));
-            }
-        };
-        let mut values = Vec::with_capacity(np);
-        for k in 0..np {
-            values.push(opt(4 + k)?.unwrap_or(f64::NAN));
-        }
-        let mut metrics = Vec::new();
-        for k in 0..info.metrics.len() {
-            metrics.push(opt(m0 + 6 + k)?);
-        }
-        rows.push(Row {
-            run: int(0)? as usize,
-            point: int(1)? as usize,
-            replicate: int(2)? as usize,
-            seed: int(3)?,
-            values,
-            status,
-            success,
-            t_end: opt(m0 + 2)?.unwrap_or(f64::NAN),
-            agent: text(m0 + 3),
-            state: text(m0 + 4),
-            reason: text(m0 + 5),
-            metrics,
-        });
-    }
-    Ok(rows)
+    rotorsync::study::rows::parse_rows(data, info).map_err(bad)
 }
 
 /// Writes `runs.csv` from rows (a merge; a sweep streams it).
@@ -339,10 +210,9 @@ pub fn write_parquet(path: &Path, info: &StudyInfo, rows: &[Row]) -> CliResult {
 pub fn write_results(dir: &Path, info: &StudyInfo, rows: &[Row]) -> CliResult<Summary> {
     write_parquet(&dir.join("runs.parquet"), info, rows)?;
     let summary = Summary::of(info, rows);
-    crate::output::write_json(
-        &dir.join("summary.json"),
-        &json!({ "study": info, "summary": summary }),
-    )?;
+    let p = dir.join("summary.json");
+    std::fs::write(&p, rotorsync::study::rows::summary_json(info, &summary))
+        .map_err(|e| CliError::Other(format!("{}: {e}", p.display())))?;
     let plots = super::study_plot::write_all(&dir.join("plots"), info, rows, &summary)
         .map_err(|e| CliError::Other(format!("{e:#}")))?;
     let report = report(info, &summary, &plots, dir);

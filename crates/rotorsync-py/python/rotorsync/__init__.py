@@ -9,9 +9,11 @@ Scenarios come from a file (a path), a TOML string
 (``Scenario.from_toml``) or a dict (``Scenario.from_dict``), validated as
 the CLI validates them. ``Simulation`` steps a run from Python; ``check``
 is the graph analysis of ``rotorsync check``; ``tune`` the tuner of
-``rotorsync tune``. Errors are ``ScenarioError`` (with the field path),
-``DivergenceError`` (time, agent, state) and ``TuneError``. See
-docs/python.md.
+``rotorsync tune``; ``Study`` and ``sweep`` the studies of ``rotorsync
+sweep`` (the same rows and files), and ``rotorsync.distributed`` runs them
+as Ray tasks or on any futures executor. Errors are ``ScenarioError``
+(with the field path), ``DivergenceError`` (time, agent, state),
+``TuneError`` and ``StudyError``. See docs/python.md.
 """
 
 from ._rotorsync import (  # noqa: F401 (re-exported)
@@ -23,10 +25,15 @@ from ._rotorsync import (  # noqa: F401 (re-exported)
     Scenario,
     ScenarioError,
     Simulation,
+    Study,
+    StudyError,
+    SweepResult,
+    SweepWriter,
     TuneError,
     TuneResult,
     check,
     run,
+    sweep,
     tune,
 )
 
@@ -39,10 +46,15 @@ __all__ = [
     "Scenario",
     "ScenarioError",
     "Simulation",
+    "Study",
+    "StudyError",
+    "SweepResult",
+    "SweepWriter",
     "TuneError",
     "TuneResult",
     "check",
     "run",
+    "sweep",
     "tune",
 ]
 

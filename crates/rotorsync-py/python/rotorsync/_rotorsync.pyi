@@ -220,3 +220,105 @@ def tune(
     limits: Optional[Limits] = None,
 ) -> TuneResult:
     """Tunes as `rotorsync tune FILE`: the same best for a seed."""
+
+PathLike = Union[str, os.PathLike[str]]
+
+class StudyError(RotorsyncError):
+    """A study file, its base scenario, a study folder or a sweep setting cannot be used."""
+
+    source: str
+    field: Optional[str]
+    reason: str
+
+class Study:
+    """A study (docs/studies.md), loaded and checked; picklable with its files' texts."""
+
+    @staticmethod
+    def from_file(path: PathLike, *, limits: Optional[Limits] = None) -> "Study":
+        """Loads a study file; its base scenario is read relative to it."""
+    @staticmethod
+    def from_toml(
+        text: str,
+        *,
+        name: str = "study",
+        base_dir: Optional[PathLike] = None,
+        limits: Optional[Limits] = None,
+    ) -> "Study":
+        """A study from its TOML text; `base_dir`: where its base scenario's path is relative to."""
+    name: str
+    description: str
+    seed: int
+    runs: int
+    points: int
+    replicates: int
+    design: str
+    parameters: list[str]
+    metrics: list[str]
+    fingerprint: str
+    source: Optional[str]
+    info: dict[str, Any]
+    """The content of study.json."""
+    columns: list[str]
+    """The columns of runs.csv."""
+    def run_csv(self, indices: Sequence[int], *, threads: int = 1) -> bytes:
+        """The runs.csv lines (no header) of these runs, in the order given."""
+
+class SweepResult:
+    """The result of a sweep: every row in run order, the summary, the folder."""
+
+    name: str
+    shard: str
+    out: Optional[os.PathLike[str]]
+    runs: int
+    ok: int
+    diverged: int
+    invalid: int
+    success_rate: Optional[float]
+    summary: dict[str, Any]
+    """summary.json's `summary`."""
+    study: dict[str, Any]
+    """study.json."""
+    rows: list[dict[str, Any]]
+    wall_time_s: float
+    threads: int
+    def csv(self) -> bytes:
+        """The text of runs.csv, as the CLI writes it."""
+    def columns(self) -> dict[str, Union[npt.NDArray[Any], list[Optional[str]]]]: ...
+    def to_pandas(self) -> Any: ...
+    def to_polars(self) -> Any: ...
+    def write(self, out: PathLike) -> os.PathLike[str]:
+        """Writes study.json, runs.csv, checkpoint.json, summary.json (the CLI's bytes)."""
+
+class SweepWriter:
+    """A study's output folder (or memory), filled in run order by whoever runs the runs."""
+
+    def __init__(
+        self,
+        study: Union[Study, PathLike],
+        *,
+        out: Optional[PathLike] = None,
+        resume: Optional[PathLike] = None,
+        shard: Optional[str] = None,
+    ) -> None: ...
+    study: Study
+    done: int
+    runs: int
+    def pending(self) -> list[int]:
+        """Run indices still to run, in the order their rows are expected."""
+    def push_csv(self, data: bytes) -> None:
+        """Lines of runs.csv for the next pending runs, in order; then a checkpoint."""
+    def finish(self, *, threads: int = 1) -> SweepResult:
+        """The result once every run is done (summary.json written)."""
+
+def sweep(
+    study: Union[Study, PathLike],
+    *,
+    out: Optional[PathLike] = None,
+    resume: Optional[PathLike] = None,
+    shard: Optional[str] = None,
+    threads: Optional[int] = None,
+    batch: Optional[int] = None,
+    progress: Optional[Callable[[dict[str, float]], Any]] = None,
+    limits: Optional[Limits] = None,
+) -> SweepResult:
+    """Runs a study as `rotorsync sweep FILE`: the same rows and files."""

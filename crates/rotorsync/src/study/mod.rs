@@ -21,17 +21,20 @@
 //! [`executor::SweepExecutor`] runs a shard's runs in parallel, handing the
 //! rows to an [`executor::SweepObserver`] in index order (whatever the
 //! thread count) with a checkpoint after each batch. [`stats`] summarises
-//! rows. The library does no IO: the caller reads the files and stores the
+//! rows; [`rows`] is the text of the output files (`runs.csv`,
+//! `study.json`, `summary.json`, `checkpoint.json`). The library does no IO: the caller reads the files and stores the
 //! rows and the checkpoints it is handed.
 
 pub mod design;
 pub mod executor;
+pub mod rows;
 pub mod stats;
 
 pub use design::{Design, Distribution};
 pub use executor::{
     SWEEP_CHECKPOINT_FORMAT, Shard, SweepCheckpoint, SweepExecutor, SweepObserver, SweepOutcome,
 };
+pub use rows::CheckpointFile;
 pub use stats::{MetricStats, PERCENTILES};
 
 use crate::channel::Channel;

@@ -15,7 +15,7 @@
 use rotorsync::graph::delay::{Analysis, DelayMargin, SampledMargin, graph_delay_margins};
 use rotorsync::{Channel, Outcome, Scenario, Simulation};
 
-const CONSENSUS: &str = include_str!("../../../scenarios/paper/consensus.toml");
+const CONSENSUS: &str = include_str!("../../../../scenarios/paper/consensus.toml");
 
 /// The consensus experiment at dt = 0.1 ms for 1 s, with a `[network]` of
 /// the uniform model and a constant latency (none: no `[network]`).

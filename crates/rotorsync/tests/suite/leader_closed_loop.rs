@@ -9,9 +9,9 @@
 //! about 8 mm during the first ~0.1 s and is back within 0.1 mm by t = 1 s,
 //! when the x / yaw steps and the wind step are applied.
 
+use crate::common;
 use rotorsync::control::leso::{B0Meaning, Leso, LesoGains};
 use rotorsync::model::Vehicle;
-mod common;
 
 use common::col;
 use rotorsync::{Outcome, Trace};

@@ -3,14 +3,13 @@
 //! trace.csv and summary.json (less the two wall-clock fields), also when
 //! the run diverges (exit 3, same failure); `--threads 0` is refused.
 
-#[path = "../../rotorsync/tests/common/swarm.rs"]
-mod swarm;
+use crate::swarm;
 
 use assert_cmd::Command;
 use std::path::Path;
 use swarm::Swarm;
 
-mod common;
+use crate::common;
 use common::summary_less_timing;
 
 fn rotorsync() -> Command {

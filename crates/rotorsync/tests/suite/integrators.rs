@@ -1,8 +1,8 @@
 //! The integrators on the FULL model of Eq. (1), the trace layout, agent
 //! independence and divergence detection.
 
+use crate::common;
 use rotorsync::sim::AGENT_COLUMNS;
-mod common;
 
 use rotorsync::{Outcome, Scenario, Trace};
 

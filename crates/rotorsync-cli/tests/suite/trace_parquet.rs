@@ -9,7 +9,7 @@ use parquet::data_type::{ByteArrayType, DoubleType};
 use parquet::file::reader::{FileReader, SerializedFileReader};
 use std::path::{Path, PathBuf};
 
-mod common;
+use crate::common;
 use common::summary_less_timing;
 
 fn repo(rel: &str) -> PathBuf {

@@ -2,19 +2,19 @@
 //! generated graphs give exactly the scenario written out by hand, and bad
 //! generator parameters are refused with the field and the reason.
 
-mod common;
+use crate::common;
 
 use common::scenario;
 use rotorsync::{Scenario, Simulation};
 
 /// The leader, shared by both forms.
-const LEADER: &str = include_str!("fixtures/swarm_leader.toml");
+const LEADER: &str = include_str!("../fixtures/swarm_leader.toml");
 
 /// Four followers from a group and a generated graph.
-const GROUP: &str = include_str!("fixtures/swarm_group.toml");
+const GROUP: &str = include_str!("../fixtures/swarm_group.toml");
 
 /// The same, written out by hand.
-const HAND_WRITTEN: &str = include_str!("fixtures/swarm_by_hand.toml");
+const HAND_WRITTEN: &str = include_str!("../fixtures/swarm_by_hand.toml");
 
 /// The group form and the hand-written form, each after the leader.
 fn generated() -> String {

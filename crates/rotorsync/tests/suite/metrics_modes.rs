@@ -5,7 +5,7 @@
 
 use rotorsync::{Scenario, Simulation};
 
-const CONSENSUS: &str = include_str!("../../../scenarios/paper/consensus.toml");
+const CONSENSUS: &str = include_str!("../../../../scenarios/paper/consensus.toml");
 
 fn with_metrics(extra: &str) -> String {
     CONSENSUS.replace("t_final = 10.0", "t_final = 0.3") + "\n[metrics]\n" + extra + "\n"

@@ -4,12 +4,12 @@
 //! graphs, leaderless agreement, the OPI arithmetic and the gravity
 //! feed-forward option.
 
+use crate::common;
 use rotorsync::Channel;
 use rotorsync::graph::{Complex64, ModeModel};
 use rotorsync::metrics::opi::{OpiWeights, opi};
 use rotorsync::model::Vehicle;
 use rotorsync::paper;
-mod common;
 
 use common::col;
 use rotorsync::{Outcome, Scenario, Trace};
@@ -96,7 +96,7 @@ fn log_slope(t: &[f64], e: &[f64], t0: f64, t1: f64) -> f64 {
 
 #[test]
 fn figure7_laplacian_from_the_consensus_scenario() {
-    let src = include_str!("../../../scenarios/paper/consensus.toml");
+    let src = include_str!("../../../../scenarios/paper/consensus.toml");
     let sc = parse(src);
     let l = sc.graphs[0].1.laplacian();
     let expected = [[0.0, 0.0, 0.0], [-1.0, 2.0, -1.0], [-1.0, -1.0, 2.0]];

@@ -5,7 +5,7 @@
 //! threads; bad `[network]` parameters are refused with exit code 2 and one
 //! line naming the file and the field.
 
-mod common;
+use crate::common;
 
 use assert_cmd::Command;
 use common::summary_less_timing;

@@ -16,8 +16,7 @@
 //!   `neighbours` the own state is current.
 //! * The achieved loss rate and the ages match the configuration.
 
-#[path = "common/swarm.rs"]
-mod swarm;
+use crate::swarm;
 
 use rotorsync::control::{ChannelSample, Command, Controller, OwnView, TeamView};
 use rotorsync::model::Wrench;
@@ -70,23 +69,23 @@ fn an_ideal_network_changes_nothing() {
     let files = [
         (
             "consensus",
-            include_str!("../../../scenarios/paper/consensus.toml"),
+            include_str!("../../../../scenarios/paper/consensus.toml"),
         ),
         (
             "formation_triangle",
-            include_str!("../../../scenarios/examples/formation_triangle.toml"),
+            include_str!("../../../../scenarios/examples/formation_triangle.toml"),
         ),
         (
             "leader_frame",
-            include_str!("../../../scenarios/examples/leader_frame.toml"),
+            include_str!("../../../../scenarios/examples/leader_frame.toml"),
         ),
         (
             "switching_graph",
-            include_str!("../../../scenarios/examples/switching_graph.toml"),
+            include_str!("../../../../scenarios/examples/switching_graph.toml"),
         ),
         (
             "six_agents",
-            include_str!("../../../scenarios/examples/six_agents.toml"),
+            include_str!("../../../../scenarios/examples/six_agents.toml"),
         ),
     ];
     let ideal = [
@@ -311,7 +310,7 @@ fn uniform_delays_every_consensus_term_by_the_latency() {
 
 #[test]
 fn achieved_loss_and_age_match_the_configuration() {
-    let src = include_str!("../../../scenarios/paper/consensus.toml");
+    let src = include_str!("../../../../scenarios/paper/consensus.toml");
     // Bernoulli 10 % over 4 links × 10 000 messages.
     let (out, _) = run(
         scenario(&with_network(src, "loss = 0.1\nlatency = 0.003"), "c"),

@@ -5,7 +5,7 @@ use serde_json::Value;
 use std::path::{Path, PathBuf};
 
 /// A 2 s three-agent tuning case, three gains, a GA of 8 for 4 generations.
-const SMALL: &str = include_str!("fixtures/checkpoint-v1/small.toml");
+const SMALL: &str = include_str!("../fixtures/checkpoint-v1/small.toml");
 
 fn bin() -> Command {
     let mut c = Command::cargo_bin("rotorsync").unwrap();

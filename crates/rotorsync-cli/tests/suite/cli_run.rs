@@ -3,7 +3,7 @@
 use assert_cmd::Command;
 use std::path::{Path, PathBuf};
 
-mod common;
+use crate::common;
 use common::summary_less_timing;
 
 fn repo(rel: &str) -> PathBuf {

@@ -6,8 +6,7 @@
 //! tilted into it), zero drag leaves every run bit-identical, and the same
 //! seed gives the same trace on one thread and two.
 
-#[path = "common/swarm.rs"]
-mod swarm;
+use crate::swarm;
 
 use rotorsync::model::turbulence::{
     Dryden, DrydenParams, FOOT, autocorrelation, low_altitude_scales,
@@ -238,7 +237,7 @@ fn same_trace(a: &Trace, b: &Trace) -> bool {
     a.columns == b.columns && bits(&a.data) == bits(&b.data)
 }
 
-const CONSENSUS: &str = include_str!("../../../scenarios/paper/consensus.toml");
+const CONSENSUS: &str = include_str!("../../../../scenarios/paper/consensus.toml");
 
 #[test]
 fn turbulence_without_drag_is_bit_identical() {
@@ -395,7 +394,7 @@ fn gusts_are_the_same_on_one_and_two_threads_and_follow_the_seed() {
 
 #[test]
 fn the_gust_hover_example_rides_the_wind() {
-    let src = include_str!("../../../scenarios/examples/gust_hover.toml");
+    let src = include_str!("../../../../scenarios/examples/gust_hover.toml");
     let sc = load(src);
     let mut sim = Simulation::with_sink(sc.clone(), Trace::new()).unwrap();
     assert!(sim.run().failure.is_none());

@@ -4,7 +4,7 @@
 //! the bounded speed and climbs at the bounded rate; bounds that are never
 //! reached leave results bit-identical to the paper's laws.
 
-mod common;
+use crate::common;
 
 use common::{col, run_traced, scenario};
 use rotorsync::{Outcome, Simulation};
@@ -186,7 +186,7 @@ fn a_follower_far_off_flies_at_the_bounded_speed_towards_its_slot() {
 
 #[test]
 fn bounds_never_reached_leave_a_paper_run_bit_identical() {
-    let paper = include_str!("../../../scenarios/paper/consensus.toml");
+    let paper = include_str!("../../../../scenarios/paper/consensus.toml");
     let loose = paper.replace(
         "kind = \"follower\"",
         "kind = \"follower\"\nsaturation = { max_accel = 1e9, max_speed = 1e9, max_climb_rate = 1e9 }",

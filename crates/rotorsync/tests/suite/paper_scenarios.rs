@@ -6,7 +6,7 @@
 //! shared between the tests (whichever test asks first computes, the others
 //! wait). Only the switching case records a trace.
 
-mod common;
+use crate::common;
 
 use rotorsync::Channel;
 use rotorsync::paper;

@@ -10,7 +10,7 @@
 //! floor, so any modelling error (a wrong sign, a missing 1/m, a swapped
 //! inertia) fails loudly.
 
-mod common;
+use crate::common;
 
 use common::col;
 use rotorsync::paper::VEHICLE as TABLE2;

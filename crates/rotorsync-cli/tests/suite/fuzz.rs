@@ -19,7 +19,7 @@
 //!
 //! ```sh
 //! ROTORSYNC_FUZZ_SECS=60 ROTORSYNC_FUZZ_SEED=1 \
-//!   cargo test --release -p rotorsync-cli --test fuzz -- --ignored --nocapture
+//!   cargo test --release -p rotorsync-cli --test suite fuzz:: -- --ignored --nocapture
 //! ```
 //!
 //! (`ROTORSYNC_FUZZ_BIN` names another build of the binary to drive.)
@@ -488,7 +488,7 @@ fn through_binary(
 }
 
 #[test]
-#[ignore = "a fuzzing run: ROTORSYNC_FUZZ_SECS=N cargo test --release -p rotorsync-cli --test fuzz -- --ignored"]
+#[ignore = "a fuzzing run: ROTORSYNC_FUZZ_SECS=N cargo test --release -p rotorsync-cli --test suite fuzz:: -- --ignored"]
 fn fuzz_parsers_check_run_tune() {
     let secs: u64 = std::env::var("ROTORSYNC_FUZZ_SECS")
         .ok()

@@ -8,8 +8,7 @@
 //! (the lowest-index failing agent) and leaves the same trace and states as
 //! one thread does.
 
-#[path = "common/swarm.rs"]
-mod swarm;
+use crate::swarm;
 
 use rotorsync::sim::{Failure, PARALLEL_MIN_AGENTS};
 use rotorsync::{Outcome, Scenario, Simulation, Trace};

@@ -104,7 +104,7 @@ fn the_controller_and_the_neighbours_see_held_noisy_samples_and_the_metrics_the_
     assert_eq!(c[rotorsync::Channel::Altitude].final_spread, 0.0);
 }
 
-const CONSENSUS: &str = include_str!("../../../scenarios/paper/consensus.toml");
+const CONSENSUS: &str = include_str!("../../../../scenarios/paper/consensus.toml");
 
 fn run(sc: &Scenario, threads: usize) -> (Trace, String) {
     let mut sim = Simulation::with_sink(sc.clone(), Trace::new()).unwrap();
@@ -154,8 +154,7 @@ fn sensors_that_measure_exactly_leave_the_run_bit_identical() {
 
 #[test]
 fn the_noise_is_the_same_on_one_and_two_threads() {
-    #[path = "common/swarm.rs"]
-    mod swarm;
+    use crate::swarm;
     let sw = swarm::Swarm {
         n: 72,
         t_final: 0.2,

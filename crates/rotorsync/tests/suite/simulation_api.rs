@@ -3,7 +3,7 @@
 //! rows and columns asked for; a failing sink stops the run; a controller
 //! from outside the library flies through the `Controller` seam.
 
-mod common;
+use crate::common;
 
 use common::scenario;
 use rotorsync::control::{Command, Controller, OwnView, TeamView};
@@ -13,7 +13,7 @@ use rotorsync::{Scenario, Simulation, Trace};
 use std::sync::Arc;
 
 fn consensus(t_final: f64) -> Arc<Scenario> {
-    let src = include_str!("../../../scenarios/paper/consensus.toml")
+    let src = include_str!("../../../../scenarios/paper/consensus.toml")
         .replace("t_final = 10.0", &format!("t_final = {t_final}"));
     assert!(src.contains(&format!("t_final = {t_final}")));
     Arc::new(scenario(&src, "consensus"))
@@ -145,7 +145,7 @@ impl Controller for HoverPd {
 #[test]
 fn a_controller_from_outside_flies_through_the_seam() {
     let sc = scenario(
-        include_str!("../../../scenarios/examples/hover.toml"),
+        include_str!("../../../../scenarios/examples/hover.toml"),
         "hover",
     );
     let v = &sc.agents[0].vehicle;
@@ -163,7 +163,7 @@ fn a_controller_from_outside_flies_through_the_seam() {
 #[test]
 fn formation_offsets_are_the_files_rotated_into_the_leader_frame() {
     // Inertial frame: the file's offsets as they are, whatever the state.
-    let src = include_str!("../../../scenarios/examples/formation_triangle.toml");
+    let src = include_str!("../../../../scenarios/examples/formation_triangle.toml");
     let mut sim = Simulation::new(scenario(src, "formation_triangle")).unwrap();
     assert!(sim.advance_to(0.5));
     let rho: Vec<[f64; 4]> = sim.formation_offsets().collect();
@@ -174,7 +174,7 @@ fn formation_offsets_are_the_files_rotated_into_the_leader_frame() {
 
     // Leader-yaw frame: (ρ_x, ρ_y) turned by the leader's current yaw, which
     // has swung by 90° at 8 s; reading them does not move the run.
-    let src = include_str!("../../../scenarios/examples/leader_frame.toml")
+    let src = include_str!("../../../../scenarios/examples/leader_frame.toml")
         .replace("t_final = 20.0", "t_final = 8.0");
     let sc = Arc::new(scenario(&src, "leader_frame"));
     let mut whole = Simulation::new(Arc::clone(&sc)).unwrap();
