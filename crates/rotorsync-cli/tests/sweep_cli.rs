@@ -490,3 +490,73 @@ fn the_shipped_studies_load_and_the_grid_runs() {
     }
     assert_eq!(both, [true, true], "points on both sides of the margin");
 }
+
+#[test]
+fn the_swarm_size_study_reaches_consensus_beside_its_prediction() {
+    // The shipped study cut to N = 10 and 30 (its 14 s in full: a few
+    // seconds of wall time).
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/studies");
+    let full = std::fs::read_to_string(root.join("swarm_size.toml")).unwrap();
+    let text = full.replace("values = [10, 30, 100, 300, 1000]", "values = [10, 30]");
+    assert_ne!(text, full, "the study's axis");
+    let t = tempfile::tempdir().unwrap();
+    let f = write(t.path(), "swarm_size.toml", &text);
+    let out = t.path().join("out");
+    ok(&sweep(&f, &out, &[]));
+    let csv = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 2);
+    let num = |r: &[&str], name: &str| -> f64 {
+        r[col(name)]
+            .parse()
+            .unwrap_or_else(|_| panic!("{name} of {r:?}"))
+    };
+    let study =
+        rotorsync::study::Study::from_toml_str(&text, "swarm_size", |_| Err("inline base".into()))
+            .unwrap();
+    for (i, r) in rows.iter().enumerate() {
+        assert_eq!(r[col("status")], "ok", "{r:?}");
+        assert_eq!(r[col("success")], "true", "{r:?}");
+        // The prediction is the library's graph analysis of the run's scenario.
+        let sc = rotorsync::Scenario::from_table(study.run_table(i).0, "s").unwrap();
+        let (l, g) = (sc.leader.unwrap(), &sc.graphs[0].1);
+        let lambda = g
+            .reduced_laplacian_slowest_mode(l, &rotorsync::graph::SlowestOptions::default())
+            .unwrap()
+            .lambda;
+        assert_eq!(num(r, "predicted.lambda_min"), lambda);
+        let (_, models) = rotorsync::graph::delay::follower_channel_models(&sc).unwrap();
+        for c in [Channel::X, Channel::Y, Channel::Altitude] {
+            let p = models[c].predict_one(rotorsync::graph::Complex64::new(lambda, 0.0));
+            let predicted = num(r, &format!("predicted.{}.time", c.name()));
+            assert_eq!(predicted, p.settling_time_2pct);
+            // Every channel reaches consensus within t_final.
+            let measured = num(r, &format!("consensus.{}.time", c.name()));
+            assert!(measured > 0.0 && measured < 14.0, "{c:?}: {measured}");
+            if c == Channel::Altitude {
+                continue; // thrust-bound at any practical error: not linear
+            }
+            // x and y fly the linear regime: the slowest mode alone, from
+            // rest, e(t) = (r₂e^{r₁t} − r₁e^{r₂t})/(r₂ − r₁), falls to the 5 %
+            // tolerance when the run's consensus is measured (within 5 %).
+            let [r1, r2] = [p.roots[0].re, p.roots[1].re];
+            let e = |t: f64| (r2 * (r1 * t).exp() - r1 * (r2 * t).exp()) / (r2 - r1);
+            let (mut lo, mut hi) = (0.0, 100.0);
+            for _ in 0..100 {
+                let mid = 0.5 * (lo + hi);
+                if e(mid) > 0.05 { lo = mid } else { hi = mid }
+            }
+            assert!(
+                (measured - lo).abs() < 0.05 * lo,
+                "{c:?}: measured {measured} s, the linear slowest mode {lo} s"
+            );
+        }
+    }
+    // The report puts them side by side.
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(html.contains("Measured against predicted"));
+    assert!(html.contains("linear, unsaturated"));
+}

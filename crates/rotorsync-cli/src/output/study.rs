@@ -452,6 +452,7 @@ fn report(info: &StudyInfo, s: &Summary, plots: &[(PathBuf, String)], dir: &Path
             })
             .collect(),
     );
+    measured_against_predicted(&mut r, info, s);
     if !plots.is_empty() {
         r.heading(2, "Figures");
         for (p, caption) in plots {
@@ -460,4 +461,48 @@ fn report(info: &StudyInfo, s: &Summary, plots: &[(PathBuf, String)], dir: &Path
         }
     }
     r
+}
+
+/// For each measured `consensus.<channel>.time` collected beside its
+/// `predicted.<channel>.time`, per design point of a grid: the measured
+/// median over the replicates, the prediction and their ratio.
+fn measured_against_predicted(r: &mut Report, info: &StudyInfo, s: &Summary) {
+    let pairs: Vec<(usize, usize)> = (0..info.metrics.len())
+        .filter_map(|k| Some((k, super::study_plot::predicted_companion(info, k)?)))
+        .collect();
+    if pairs.is_empty() || s.points.is_empty() {
+        return;
+    }
+    r.heading(2, "Measured against predicted");
+    r.paragraph(
+        "The prediction is of the linear, unsaturated dynamics: 4/σ, the 2 % settling time of the \
+         slowest mode λ_min of the graph at t = 0, for the first follower's gains (what `rotorsync \
+         check` prints). Saturated commands (thrust limits, `saturation`), delays and losses are not \
+         in it; and a consensus time is measured to the tolerance (by default 5 % of the initial \
+         spread), which a pure slowest mode reaches at about ln 20/σ ≈ 0.75 × 4/σ.",
+    );
+    let mut header: Vec<String> = info.parameters.iter().map(|p| p.path.clone()).collect();
+    for &(k, j) in &pairs {
+        header.push(format!("{} (median)", info.metrics[k]));
+        header.push(info.metrics[j].clone());
+        header.push("measured / predicted".into());
+    }
+    let rows = s
+        .points
+        .iter()
+        .map(|p| {
+            let mut row: Vec<String> = p.values.iter().map(|v| format!("{v}")).collect();
+            for &(k, j) in &pairs {
+                let (m, q) = (p.metrics[k].stats.p50, p.metrics[j].stats.p50);
+                row.push(cell(m));
+                row.push(cell(q));
+                row.push(match (m, q) {
+                    (Some(m), Some(q)) if q > 0.0 => format!("{:.3}", m / q),
+                    _ => "–".into(),
+                });
+            }
+            row
+        })
+        .collect();
+    r.table(header, rows);
 }

@@ -3,7 +3,10 @@
 //!
 //! * `band_<metric>` (grids of one parameter): the median over each point's
 //!   replicates against the parameter, the 25–75 and 5–95 percentile bands
-//!   shaded, points where a run diverged marked ✕ on the axis;
+//!   shaded, points where a run diverged marked ✕ on the axis; for a
+//!   measured `consensus.<channel>.time` whose prediction
+//!   `predicted.<channel>.time` the study also collects, the prediction as
+//!   a dashed second line (linear, unsaturated dynamics, said in the legend);
 //! * `heatmap_<metric>` (grids of two parameters): one cell per point,
 //!   coloured by the median (viridis), cells where a run diverged crossed,
 //!   cells without a value grey;
@@ -24,6 +27,17 @@ use std::path::{Path, PathBuf};
 const SIZE: (u32, u32) = (1200, 800);
 const BAND: RGBColor = plot::PALETTE[0];
 const DIVERGED: RGBColor = plot::PALETTE[1];
+const PREDICTED: RGBColor = plot::PALETTE[2];
+
+/// The index of the prediction collected beside metric `k`: for
+/// `consensus.<channel>.time`, `predicted.<channel>.time`.
+pub fn predicted_companion(info: &StudyInfo, k: usize) -> Option<usize> {
+    let channel = info.metrics[k]
+        .strip_prefix("consensus.")?
+        .strip_suffix(".time")?;
+    let want = format!("predicted.{channel}.time");
+    info.metrics.iter().position(|m| *m == want)
+}
 
 trait Figure {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>;
@@ -79,10 +93,16 @@ pub fn write_all(
         if grid && info.parameters.len() == 1 && !summary.points.is_empty() {
             let stem = dir.join(format!("band_{name}"));
             write_figure(&stem, &BandFigure { info, summary, k })?;
+            let beside = predicted_companion(info, k).map_or(String::new(), |j| {
+                format!(
+                    "; dashed: {} (linear, unsaturated prediction at λ_min)",
+                    info.metrics[j]
+                )
+            });
             out.push((
                 plot::with_ext(&stem, "png"),
                 format!(
-                    "{m} against {}: median over the replicates, 25–75 and 5–95 percentile bands; ✕: a run diverged",
+                    "{m} against {}: median over the replicates, 25–75 and 5–95 percentile bands; ✕: a run diverged{beside}",
                     info.parameters[0].path
                 ),
             ));
@@ -173,12 +193,29 @@ impl Figure for BandFigure<'_> {
             .iter()
             .map(|p| (p.values[0], &p.metrics[self.k].stats, p.diverged > 0))
             .collect();
+        // The prediction beside a measured consensus time (its median over
+        // the replicates: the same for every replicate of a point).
+        let predicted: Vec<(f64, f64)> = predicted_companion(self.info, self.k)
+            .map(|j| {
+                self.summary
+                    .points
+                    .iter()
+                    .filter_map(|p| Some((p.values[0], p.metrics[j].stats.p50?)))
+                    .collect()
+            })
+            .unwrap_or_default();
         let xr = finite_range(pts.iter().map(|p| p.0));
-        let yr = finite_range(
+        let mut yr = finite_range(
             pts.iter()
                 .flat_map(|p| [p.1.p5, p.1.p95, p.1.p50])
-                .flatten(),
+                .flatten()
+                .chain(predicted.iter().map(|p| p.1)),
         );
+        if !predicted.is_empty() && yr.start > 0.0 {
+            // Times from 0, so that the gap between measured and predicted
+            // reads as a ratio; the legend then sits below both lines.
+            yr.start = 0.0;
+        }
         let mut chart = ChartBuilder::on(&body)
             .margin(14)
             .margin_right(28)
@@ -237,6 +274,26 @@ impl Figure for BandFigure<'_> {
         chart
             .draw_series(median.iter().map(|&p| Circle::new(p, 4, BAND.filled())))
             .map_err(plot::plot_err)?;
+        if !predicted.is_empty() {
+            let style = PREDICTED.stroke_width(2);
+            chart
+                .draw_series(DashedLineSeries::new(
+                    predicted.iter().copied(),
+                    10,
+                    6,
+                    style,
+                ))
+                .map_err(plot::plot_err)?
+                .label("predicted 4/σ at λ_min (linear, unsaturated)")
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], style));
+            chart
+                .draw_series(
+                    predicted
+                        .iter()
+                        .map(|&p| TriangleMarker::new(p, 6, PREDICTED.filled())),
+                )
+                .map_err(plot::plot_err)?;
+        }
         let y0 = yr.start + 0.02 * (yr.end - yr.start);
         let div: Vec<f64> = pts.iter().filter(|p| p.2).map(|p| p.0).collect();
         if !div.is_empty() {
@@ -254,7 +311,11 @@ impl Figure for BandFigure<'_> {
             .label_font((FONT, 17))
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK.mix(0.4))
-            .position(SeriesLabelPosition::UpperRight)
+            .position(if predicted.is_empty() {
+                SeriesLabelPosition::UpperRight
+            } else {
+                SeriesLabelPosition::LowerRight
+            })
             .draw()
             .map_err(plot::plot_err)?;
         Ok(())

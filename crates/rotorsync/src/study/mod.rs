@@ -26,12 +26,14 @@
 
 pub mod design;
 pub mod executor;
+pub mod predicted;
 pub mod stats;
 
 pub use design::{Design, Distribution};
 pub use executor::{
     SWEEP_CHECKPOINT_FORMAT, Shard, SweepCheckpoint, SweepExecutor, SweepObserver, SweepOutcome,
 };
+pub use predicted::{PredictedKey, Prediction};
 pub use stats::{MetricStats, PERCENTILES};
 
 use crate::channel::Channel;
@@ -241,6 +243,16 @@ pub struct Row {
     pub metrics: Vec<Option<f64>>,
 }
 
+/// A collected metric, resolved: read off the run's metrics, or predicted
+/// from its scenario ([`predicted`]).
+#[derive(Clone, Debug)]
+enum Collected {
+    /// A path of `summary.json`'s `metrics` ([`MetricKey`]).
+    Run(MetricKey),
+    /// A `predicted.*` path.
+    Predicted(PredictedKey),
+}
+
 /// A study, loaded and checked: every run's scenario is one write of
 /// numbers into the base table away.
 #[derive(Clone, Debug)]
@@ -252,7 +264,7 @@ pub struct Study {
     base_scenario: Scenario,
     design: Design,
     seed_paths: Vec<String>,
-    metric_keys: Vec<MetricKey>,
+    metric_keys: Vec<Collected>,
     success_channels: Vec<Channel>,
     limits: Limits,
 }
@@ -519,9 +531,20 @@ impl Study {
             .map_err(|r| field("scenario", format!("cannot be simulated: {r}")))?;
         let mut metric_keys = Vec::new();
         for (k, m) in file.metrics.iter().enumerate() {
-            metric_keys.push(
-                MetricKey::resolve(m, &skeleton).map_err(|r| field(&format!("metrics[{k}]"), r))?,
-            );
+            let at = || format!("metrics[{k}]");
+            metric_keys.push(match PredictedKey::resolve(m) {
+                Some(key) => {
+                    let key = key.map_err(|r| field(&at(), r))?;
+                    // The base must have a prediction (a run's may still
+                    // fail: its value is then null).
+                    predicted::predict(&base.scenario)
+                        .map_err(|r| field(&at(), format!("`{m}` cannot be predicted: {r}")))?;
+                    Collected::Predicted(key)
+                }
+                None => {
+                    Collected::Run(MetricKey::resolve(m, &skeleton).map_err(|r| field(&at(), r))?)
+                }
+            });
         }
         let mut success_channels = Vec::new();
         for (k, c) in file.success.consensus.iter().enumerate() {
@@ -692,6 +715,13 @@ impl Study {
                 return row;
             }
         };
+        // Predictions are of this run's scenario (O(N + E), no dense matrix).
+        let prediction = self
+            .metric_keys
+            .iter()
+            .any(|k| matches!(k, Collected::Predicted(_)))
+            .then(|| predicted::predict(&sc).ok())
+            .flatten();
         let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
             Simulation::new(sc).map(|mut s| s.run())
         }));
@@ -708,7 +738,10 @@ impl Study {
         };
         row.t_end = outcome.t_end;
         for (slot, key) in row.metrics.iter_mut().zip(&self.metric_keys) {
-            *slot = key.get(&outcome.metrics).ok().flatten();
+            *slot = match key {
+                Collected::Run(k) => k.get(&outcome.metrics).ok().flatten(),
+                Collected::Predicted(k) => prediction.as_ref().and_then(|p| k.get(p)),
+            };
         }
         match &outcome.failure {
             Some(f) => {

@@ -295,3 +295,126 @@ fn summary_counts_runs_and_point_statistics() {
     let opi: Vec<Option<f64>> = rows.iter().map(|r| r.metrics[1]).collect();
     assert_eq!(sum.metrics[1].stats, MetricStats::of(opi));
 }
+
+/// A swarm whose size is the parameter: `nearest` neighbours by formation
+/// and the leader's broadcast, four of whose links are weak, so that λ_min
+/// is neither 1 nor the same at both sizes.
+const PREDICTED: &str = r#"
+metrics = ["predicted.lambda_min", "predicted.x.time", "predicted.altitude.decay_rate", "consensus.x.time", "predicted.psi.time"]
+[design]
+kind = "grid"
+[[parameters]]
+path = "groups.0.count"
+values = [6, 13]
+[scenario]
+name = "predicted"
+[scenario.sim]
+dt = 0.001
+t_final = 0.02
+[[scenario.agents]]
+id = "L"
+initial = { altitude = 1.0 }
+controller = { kind = "leader" }
+[[scenario.groups]]
+count = 6
+id = "F{i}"
+initial = { layout = "grid", spacing = 1.0, columns = 3, center = [0.3, 0.2, 1.1] }
+formation = { layout = "grid", spacing = 1.0, columns = 3 }
+controller = { kind = "follower" }
+[scenario.graph]
+generate = [{ kind = "nearest", k = 2, by = "formation" }, { kind = "star" }]
+edges = [
+  { from = "L", to = "F1", weight = 0.1 }, { from = "L", to = "F2", weight = 0.1 },
+  { from = "L", to = "F3", weight = 0.2 }, { from = "L", to = "F4", weight = 0.05 },
+]
+"#;
+
+#[test]
+fn predicted_metrics_are_the_graph_analysis_of_each_runs_scenario() {
+    use crate::control::ControllerSpec;
+    use crate::graph::{Complex64, ModeModel, SlowestOptions};
+    use crate::scenario::Role;
+    let s = load(PREDICTED).unwrap();
+    let mut lambdas = Vec::new();
+    for i in 0..s.runs() {
+        let row = s.run_point(i);
+        assert_eq!(row.status, Status::Ok, "{row:?}");
+        // The same scenario, analysed here by the graph functions directly.
+        let sc = Scenario::from_table(s.run_table(i).0, "x").unwrap();
+        assert_eq!(sc.agents.len(), [7, 14][i]);
+        let (l, g) = (sc.leader.unwrap(), &sc.graphs[0].1);
+        let mode = g
+            .reduced_laplacian_slowest_mode(l, &SlowestOptions::default())
+            .unwrap();
+        assert_eq!(row.metrics[0], Some(mode.lambda));
+        // The sparse iteration agrees with the dense spectrum.
+        let dense = g
+            .reduced_laplacian_eigenvalues(l)
+            .unwrap()
+            .iter()
+            .map(|z| z.re)
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            (mode.lambda - dense).abs() <= 1e-9 * dense,
+            "{} vs {dense}",
+            mode.lambda
+        );
+        assert!(mode.lambda > 0.0 && mode.lambda < 0.9, "{}", mode.lambda);
+        lambdas.push(mode.lambda);
+        // x: the slow root of s² + k_x s + K_x λ (Table 7 gains, overdamped
+        // here), 2 % settling 4/σ.
+        let f = sc.agents.iter().find(|a| a.role == Role::Follower).unwrap();
+        let ControllerSpec::Follower(cfg) = &f.controller else {
+            panic!("a follower")
+        };
+        let (k, big_k) = (cfg.gains.k_x, cfg.gains.K_x);
+        let sigma = (k - (k * k - 4.0 * big_k * mode.lambda).sqrt()) / 2.0;
+        let x_time = row.metrics[1].unwrap();
+        assert!((x_time - 4.0 / sigma).abs() < 1e-9 * x_time, "{x_time}");
+        assert_eq!(
+            row.metrics[1],
+            Some(
+                ModeModel::translational(k, big_k)
+                    .predict_one(Complex64::new(mode.lambda, 0.0))
+                    .settling_time_2pct
+            )
+        );
+        let alt = ModeModel::altitude(cfg.gains.K_z1, cfg.gains.K_z2, f.vehicle.m)
+            .predict_one(Complex64::new(mode.lambda, 0.0));
+        assert_eq!(row.metrics[2], Some(alt.decay_rate));
+        assert!(row.metrics[4].is_some_and(|t| t > 0.0 && t.is_finite()));
+        // The run's own metric is still read off the run.
+        assert!(row.metrics[3].is_none(), "no x consensus in 20 ms");
+    }
+    assert!(lambdas[0] != lambdas[1], "{lambdas:?}");
+}
+
+#[test]
+fn unknown_or_unpredictable_predicted_paths_are_refused() {
+    let base = PREDICTED;
+    for bad in [
+        "predicted.lambda_max",
+        "predicted.x.settling",
+        "predicted.z.time",
+        "predicted",
+        "predicted.x.time.0",
+    ] {
+        let e = err(&base.replace("\"predicted.x.time\"", &format!("\"{bad}\"")));
+        assert!(e.contains("metrics[1]"), "{e}");
+        assert!(
+            e.contains(&format!("`{bad}` is not a predicted metric")),
+            "{e}"
+        );
+        assert!(!e.contains('\n'), "{e}");
+    }
+    // A scenario without a follower has nothing to predict.
+    let solo = base.replace(
+        "controller = { kind = \"follower\" }",
+        "role = \"solo\"\ncontroller = { kind = \"leader\" }",
+    );
+    let e = err(&solo);
+    assert!(
+        e.contains("metrics[0]") && e.contains("cannot be predicted"),
+        "{e}"
+    );
+}
