@@ -425,6 +425,14 @@ fn bad_study_files_and_flags_are_refused_with_one_line() {
         &["metrics[2]"],
     );
     case(
+        "predicted.toml",
+        SMALL.replace("\"opi\"", "\"predicted.x.speed\""),
+        &[
+            "metrics[2]",
+            "`predicted.x.speed` is not a predicted metric",
+        ],
+    );
+    case(
         "too_many.toml",
         SMALL.replace("replicates = 2", "replicates = 100000000"),
         &["design", "evaluations"],
