@@ -213,7 +213,7 @@ impl Figure for BandFigure<'_> {
         );
         if !predicted.is_empty() && yr.start > 0.0 {
             // Times from 0, so that the gap between measured and predicted
-            // reads as a ratio; the legend then sits below both lines.
+            // reads as a ratio.
             yr.start = 0.0;
         }
         let mut chart = ChartBuilder::on(&body)
@@ -314,7 +314,9 @@ impl Figure for BandFigure<'_> {
             .position(if predicted.is_empty() {
                 SeriesLabelPosition::UpperRight
             } else {
-                SeriesLabelPosition::LowerRight
+                // From 0, the measured and predicted lines sit apart, in
+                // either order: the middle of the right edge is clear of both.
+                SeriesLabelPosition::MiddleRight
             })
             .draw()
             .map_err(plot::plot_err)?;
