@@ -1344,29 +1344,33 @@ impl PyTuneResult {
     }
 }
 
-/// The observer of a tuning run: the callback after each generation,
-/// Ctrl-C, and the stop flag set when either raises.
-struct PyObserver {
+/// A long call's hook back into Python: the progress callback and Ctrl-C,
+/// served between batches from the thread that runs them. What either
+/// raises is kept and the stop flag set (the executor stops after the
+/// batch); the call raises it once the executor has returned.
+struct ProgressHook {
     callback: Option<Py<PyAny>>,
     stop: Arc<AtomicBool>,
     error: Mutex<Option<PyErr>>,
 }
 
-impl Observer for PyObserver {
-    fn on_generation(&mut self, r: &Report<'_>) {
+impl ProgressHook {
+    fn new(callback: Option<Py<PyAny>>) -> Self {
+        ProgressHook {
+            callback,
+            stop: Arc::new(AtomicBool::new(false)),
+            error: Mutex::new(None),
+        }
+    }
+
+    /// Checks for Ctrl-C, then calls the callback with the dict `fill` writes.
+    fn report(&self, fill: impl FnOnce(&Bound<'_, PyDict>) -> PyResult<()>) {
         Python::attach(|py| {
             let res = py.check_signals().and_then(|()| match &self.callback {
                 None => Ok(()),
                 Some(cb) => {
                     let d = PyDict::new(py);
-                    d.set_item("generation", r.row.generation)?;
-                    d.set_item("max_generations", r.plan.max_generations)?;
-                    d.set_item("best", r.row.best)?;
-                    d.set_item("mean", r.row.mean)?;
-                    d.set_item("worst", r.row.worst)?;
-                    d.set_item("evaluations", r.row.evaluations)?;
-                    d.set_item("evaluations_per_s", r.evaluations_per_s)?;
-                    d.set_item("eta_s", r.eta_s)?;
+                    fill(&d)?;
                     cb.bind(py).call1((d,)).map(|_| ())
                 }
             });
@@ -1374,6 +1378,38 @@ impl Observer for PyObserver {
                 *self.error.lock().unwrap_or_else(|p| p.into_inner()) = Some(e);
                 self.stop.store(true, Ordering::SeqCst);
             }
+        });
+    }
+
+    /// What the callback or Ctrl-C raised, if anything.
+    fn raised(&self) -> Option<PyErr> {
+        self.error.lock().unwrap_or_else(|p| p.into_inner()).take()
+    }
+}
+
+/// An executor's error as Python's: `threads: …` for no threads, else
+/// `new`'s (TuneError, StudyError) naming `file`.
+fn exec_error(py: Python<'_>, new: fn(String) -> PyErr, file: &str, e: ExecError) -> PyErr {
+    match e {
+        ExecError::NoThreads => PyValueError::new_err("threads: must be at least 1"),
+        other => plain_error(py, new, file, other.to_string()),
+    }
+}
+
+/// The observer of a tuning run: the progress hook after each generation.
+struct PyObserver(ProgressHook);
+
+impl Observer for PyObserver {
+    fn on_generation(&mut self, r: &Report<'_>) {
+        self.0.report(|d| {
+            d.set_item("generation", r.row.generation)?;
+            d.set_item("max_generations", r.plan.max_generations)?;
+            d.set_item("best", r.row.best)?;
+            d.set_item("mean", r.row.mean)?;
+            d.set_item("worst", r.row.worst)?;
+            d.set_item("evaluations", r.row.evaluations)?;
+            d.set_item("evaluations_per_s", r.evaluations_per_s)?;
+            d.set_item("eta_s", r.eta_s)
         });
     }
 }
@@ -1507,12 +1543,8 @@ fn tune(
         .start(&cfg, seed)
         .map_err(|e| plain_error(py, tune_err, &shown, e.to_string()))?
         .with_label(shown.clone());
-    let stop = Arc::new(AtomicBool::new(false));
-    let mut observer = PyObserver {
-        callback: progress,
-        stop: Arc::clone(&stop),
-        error: Mutex::new(None),
-    };
+    let mut observer = PyObserver(ProgressHook::new(progress));
+    let stop = Arc::clone(&observer.0.stop);
     let (outcome, best, base) = py.detach(|| {
         let outcome = Executor::new()
             .threads(threads)
@@ -1529,18 +1561,10 @@ fn tune(
         let base = best.as_ref().map(|_| problem.evaluate_base());
         (outcome, best, base)
     });
-    if let Some(e) = observer
-        .error
-        .lock()
-        .unwrap_or_else(|p| p.into_inner())
-        .take()
-    {
+    if let Some(e) = observer.0.raised() {
         return Err(e);
     }
-    let outcome = outcome.map_err(|e| match e {
-        ExecError::NoThreads => PyValueError::new_err("threads: must be at least 1"),
-        other => plain_error(py, tune_err, &shown, other.to_string()),
-    })?;
+    let outcome = outcome.map_err(|e| exec_error(py, tune_err, &shown, e))?;
     let (Some((best_eval, best_x, best_objective)), Some(base)) = (best, base) else {
         return Err(plain_error(
             py,

@@ -11,7 +11,10 @@
 //! a Python sweep and `rotorsync merge DIR --out FULL` adds the Parquet
 //! copy, the plots and `report.html`.
 
-use super::{RotorsyncError, file_error, json_to_py, limits_arg, plain_error, read_input};
+use super::{
+    ProgressHook, RotorsyncError, exec_error, file_error, json_to_py, limits_arg, plain_error,
+    read_input,
+};
 use numpy::IntoPyArray;
 use pyo3::create_exception;
 use pyo3::exceptions::{PyTypeError, PyValueError};
@@ -21,10 +24,9 @@ use rotorsync::study::{
     CheckpointFile, Row, Shard, Study, StudyInfo, Summary, SweepCheckpoint, SweepExecutor,
     SweepObserver, rows,
 };
-use rotorsync::tune::{ExecError, ObserverError};
+use rotorsync::tune::ObserverError;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
@@ -488,11 +490,6 @@ impl Writer {
         self.rows.len()
     }
 
-    /// The run index of the next row expected.
-    fn next_run(&self) -> usize {
-        self.shard.run(self.done())
-    }
-
     fn push(&mut self, row: Row) -> Result<(), String> {
         if let (Some(csv), Some(d)) = (&mut self.csv, &self.dir) {
             let line = rows::row_line(&row);
@@ -726,9 +723,7 @@ impl PySweepWriter {
 
 struct PySweepObserver<'a> {
     writer: &'a mut Writer,
-    callback: Option<Py<PyAny>>,
-    stop: Arc<AtomicBool>,
-    error: Mutex<Option<PyErr>>,
+    hook: ProgressHook,
     t0: Instant,
     start: usize,
 }
@@ -742,22 +737,11 @@ impl SweepObserver for PySweepObserver<'_> {
         self.writer.checkpoint()?;
         let s = self.t0.elapsed().as_secs_f64();
         let rate = (c.done - self.start) as f64 / s.max(1e-9);
-        Python::attach(|py| {
-            let res = py.check_signals().and_then(|()| match &self.callback {
-                None => Ok(()),
-                Some(cb) => {
-                    let d = PyDict::new(py);
-                    d.set_item("done", c.done)?;
-                    d.set_item("runs", c.runs)?;
-                    d.set_item("runs_per_s", rate)?;
-                    d.set_item("eta_s", (c.runs - c.done) as f64 / rate.max(1e-9))?;
-                    cb.bind(py).call1((d,)).map(|_| ())
-                }
-            });
-            if let Err(e) = res {
-                *self.error.lock().unwrap_or_else(|p| p.into_inner()) = Some(e);
-                self.stop.store(true, Ordering::SeqCst);
-            }
+        self.hook.report(|d| {
+            d.set_item("done", c.done)?;
+            d.set_item("runs", c.runs)?;
+            d.set_item("runs_per_s", rate)?;
+            d.set_item("eta_s", (c.runs - c.done) as f64 / rate.max(1e-9))
         });
         Ok(())
     }
@@ -802,17 +786,15 @@ pub fn sweep(
         return Err(PyValueError::new_err("batch: must be at least 1"));
     }
     let mut writer = open_writer(py, st, out, resume, shard_arg(shard)?)?;
-    let stop = Arc::new(AtomicBool::new(false));
     let start = writer.done();
     let shard = writer.shard;
     let mut observer = PySweepObserver {
         writer: &mut writer,
-        callback: progress,
-        stop: Arc::clone(&stop),
-        error: Mutex::new(None),
+        hook: ProgressHook::new(progress),
         t0: Instant::now(),
         start,
     };
+    let stop = Arc::clone(&observer.hook.stop);
     let mut exec = SweepExecutor::new()
         .threads(threads)
         .stop_flag(Arc::clone(&stop));
@@ -821,18 +803,10 @@ pub fn sweep(
     }
     let study_arc = Arc::clone(&st.study);
     let outcome = py.detach(|| exec.run(&study_arc, shard, start, &mut observer));
-    if let Some(e) = observer
-        .error
-        .lock()
-        .unwrap_or_else(|p| p.into_inner())
-        .take()
-    {
+    if let Some(e) = observer.hook.raised() {
         return Err(e);
     }
-    let outcome = outcome.map_err(|e| match e {
-        ExecError::NoThreads => PyValueError::new_err("threads: must be at least 1"),
-        other => plain_error(py, study_error, &shown, other.to_string()),
-    })?;
+    let outcome = outcome.map_err(|e| exec_error(py, study_error, &shown, e))?;
     writer
         .finish(outcome.wall_time_s, outcome.threads)
         .map_err(|e| plain_error(py, study_error, &shown, e))
