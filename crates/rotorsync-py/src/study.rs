@@ -394,8 +394,7 @@ impl Writer {
                 let header = rows::header_line(&info);
                 let p = d.join("runs.csv");
                 std::fs::write(&p, &header).map_err(io_err(&p))?;
-                let mut c = CheckpointFile::finished(&info, shard, header.len() as u64);
-                c.checkpoint.done = 0;
+                let c = CheckpointFile::at(&info, shard, 0, header.len() as u64);
                 write_atomic(&d.join("checkpoint.json"), &rows::checkpoint_json(&c))?;
                 let f = std::fs::OpenOptions::new()
                     .append(true)
@@ -509,8 +508,7 @@ impl Writer {
         let p = d.join("runs.csv");
         csv.flush().map_err(io_err(&p))?;
         csv.get_ref().sync_data().map_err(io_err(&p))?;
-        let mut c = CheckpointFile::finished(&self.info, self.shard, self.csv_bytes);
-        c.checkpoint.done = self.rows.len();
+        let c = CheckpointFile::at(&self.info, self.shard, self.rows.len(), self.csv_bytes);
         write_atomic(&d.join("checkpoint.json"), &rows::checkpoint_json(&c))
     }
 

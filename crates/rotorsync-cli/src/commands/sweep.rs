@@ -266,17 +266,7 @@ pub fn sweep(args: SweepArgs) -> CliResult {
             // batch resumes too.
             write_checkpoint(
                 &dir,
-                &CheckpointFile {
-                    checkpoint: SweepCheckpoint {
-                        format: rotorsync::study::SWEEP_CHECKPOINT_FORMAT,
-                        fingerprint: study.fingerprint().to_string(),
-                        seed: info.seed,
-                        shard,
-                        runs: shard.len(info.runs),
-                        done: 0,
-                    },
-                    csv_bytes: header.len() as u64,
-                },
+                &CheckpointFile::at(&info, shard, 0, header.len() as u64),
             )?;
             (dir, shard, 0, Vec::new(), header.len() as u64)
         }

@@ -171,22 +171,28 @@ pub struct CheckpointFile {
 }
 
 impl CheckpointFile {
-    /// The checkpoint of a finished `shard` of the study `info` whose
-    /// `runs.csv` has `csv_bytes` bytes: what a folder every run of which is
-    /// done holds (a sweep's last checkpoint, a merge's).
-    pub fn finished(info: &StudyInfo, shard: Shard, csv_bytes: u64) -> Self {
-        let runs = shard.len(info.runs);
+    /// The checkpoint of `shard` of the study `info` with its first `done`
+    /// runs held by the first `csv_bytes` bytes of `runs.csv` (`done = 0`:
+    /// a sweep's first checkpoint, before any run).
+    pub fn at(info: &StudyInfo, shard: Shard, done: usize, csv_bytes: u64) -> Self {
         CheckpointFile {
             checkpoint: SweepCheckpoint {
                 format: super::SWEEP_CHECKPOINT_FORMAT,
                 fingerprint: info.fingerprint.clone(),
                 seed: info.seed,
                 shard,
-                runs,
-                done: runs,
+                runs: shard.len(info.runs),
+                done,
             },
             csv_bytes,
         }
+    }
+
+    /// The checkpoint of a finished `shard` of the study `info` whose
+    /// `runs.csv` has `csv_bytes` bytes: what a folder every run of which is
+    /// done holds (a sweep's last checkpoint, a merge's).
+    pub fn finished(info: &StudyInfo, shard: Shard, csv_bytes: u64) -> Self {
+        Self::at(info, shard, shard.len(info.runs), csv_bytes)
     }
 }
 
