@@ -26,6 +26,7 @@ pub mod metrics;
 pub mod model;
 pub mod network;
 pub mod paper;
+mod prefetch;
 pub mod rng;
 pub mod scenario;
 pub mod signal;

@@ -121,6 +121,19 @@ macro_rules! controllers {
             Custom(Box<dyn $crate::control::Controller>),
         }
 
+        impl AgentController {
+            /// Prefetches the controller's state (its own heap block, read
+            /// by its next update; see `crate::prefetch`).
+            #[inline(always)]
+            pub(crate) fn prefetch_state(&self) {
+                match self {
+                    AgentController::Idle(_) => {}
+                    $(AgentController::$variant(c) => $crate::prefetch::prefetch(c.as_ref()),)+
+                    AgentController::Custom(c) => $crate::prefetch::prefetch(c.as_ref()),
+                }
+            }
+        }
+
         impl $crate::control::Controller for AgentController {
             #[inline]
             fn reset(&mut self, team: &$crate::control::TeamView<'_>, own: &$crate::control::OwnView<'_>) {

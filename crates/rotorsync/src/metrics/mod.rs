@@ -393,14 +393,7 @@ impl MetricsAccumulator {
             for &a in &self.team {
                 self.cur[a] = kappa_minus_rho(&team[a]);
             }
-            let pairs = self
-                .pairs
-                .iter()
-                .zip(self.ints.iter_mut())
-                .zip(self.prev.iter_mut());
-            for ((&ab, ints), prev) in pairs {
-                pair_errors(ab, ints, prev, &self.cur, time);
-            }
+            pairs_errors(&self.pairs, &mut self.ints, &mut self.prev, &self.cur, time);
             team_spread(self.team.iter().map(|&a| &self.cur[a]))
         };
         self.separation
@@ -641,6 +634,31 @@ pub(crate) fn pair_errors(
             pair_step(&mut ints[c], prev[c], e, time);
         }
         prev[c] = e;
+    }
+}
+
+/// Pairs ahead of the one being summed whose terms [`pairs_errors`]
+/// prefetches.
+const PAIRS_AHEAD: usize = 8;
+
+/// [`pair_errors`] of every pair of `pairs` (with their integrals `ints`
+/// and previous errors `prev`, one per pair), in order; the per-agent terms
+/// of the pairs [`PAIRS_AHEAD`] further on prefetched (`cur` is indexed at
+/// random by a large team's edges).
+#[inline]
+pub(crate) fn pairs_errors(
+    pairs: &[(usize, usize)],
+    ints: &mut [[ErrorIntegrals; 4]],
+    prev: &mut [[f64; 4]],
+    cur: &[[f64; 4]],
+    time: PairTime,
+) {
+    for (k, ((&ab, ints), prev)) in pairs.iter().zip(ints).zip(prev).enumerate() {
+        if let Some(&(a, b)) = pairs.get(k + PAIRS_AHEAD) {
+            crate::prefetch::prefetch(&cur[a]);
+            crate::prefetch::prefetch(&cur[b]);
+        }
+        pair_errors(ab, ints, prev, cur, time);
     }
 }
 

@@ -35,6 +35,7 @@ use crate::control::{
     TeamView,
 };
 use crate::formation::HeadingTracker;
+use crate::graph::Digraph;
 use crate::integrate::{IntegratorKind, dopri5_integrate, rk4_step, rk4_step_from_k1};
 use crate::metrics::Extremes;
 use crate::metrics::{Metrics, MetricsAccumulator};
@@ -47,7 +48,7 @@ use crate::model::{
     AgentState, EulerTrig, PlantConstants, STATE_NAMES, Wrench, inertial_velocity_trig,
     rigid_body_derivatives, rigid_body_derivatives_trig,
 };
-use crate::scenario::{Bounds, Role, Scenario, SimSettings};
+use crate::scenario::{AgentSpec, Bounds, Role, Scenario, SimSettings};
 use crate::signal::Formula;
 use serde::Serialize;
 use std::sync::Arc;
@@ -267,6 +268,60 @@ fn own_view<'a>(
                 att: [m.state[3], m.state[4], m.state[5]],
                 psi_sin_cos: m.psi_sin_cos,
             }
+        }
+    }
+}
+
+/// Agent `a`'s (`spec`'s) sample for the snapshot at time t: its channels
+/// ([`sample_agent`]) and its formation offsets (formation frame `heading`).
+#[inline(always)]
+fn sample_one(a: &mut AgentRt, spec: &AgentSpec, t: f64, heading: f64) -> ChannelSample {
+    let mut s = sample_agent(a);
+    if !a.zero_offsets {
+        s.rho = spec.offsets.eval(t, heading);
+    }
+    s
+}
+
+/// Agents ahead of the one being sampled that the snapshot loops prefetch
+/// ([`prefetch_snapshot`]).
+const SNAPSHOT_AHEAD: usize = 4;
+
+/// Agents ahead of the one being updated whose scattered inputs the control
+/// loops prefetch ([`prefetch_control`]).
+const CONTROL_AHEAD: usize = 2;
+
+/// Prefetches what the snapshot reads of agent `a` (`spec`): its state and
+/// its formation offsets (a hint, no effect on the numbers; see
+/// `crate::prefetch`). The agents are in one array and their
+/// specifications in another, but a large team's are far more than the
+/// caches hold, and the loop's reads (a few lines of each agent, a few
+/// hundred bytes apart) are too sparse for the hardware's prefetchers.
+#[inline(always)]
+fn prefetch_snapshot(a: &AgentRt, spec: &AgentSpec) {
+    crate::prefetch::prefetch(a);
+    crate::prefetch::prefetch(&spec.offsets);
+}
+
+/// Prefetches what the next control update and integration of agent `i`
+/// (`a`, `spec`) read from far away in a large team: its controller's
+/// state, its list of disturbances and, where it reads the snapshot `team`
+/// through `graph`, its in-neighbours' samples (a hint, no effect on the
+/// numbers; see `crate::prefetch`). Not its own state: the snapshot has
+/// just read it, and asking for it again measured slower.
+#[inline(always)]
+fn prefetch_control(
+    a: &AgentRt,
+    spec: &AgentSpec,
+    i: usize,
+    team: &[ChannelSample],
+    graph: Option<&Digraph>,
+) {
+    a.ctrl.prefetch_state();
+    crate::prefetch::prefetch(&spec.disturbances);
+    if let Some(g) = graph {
+        for &(j, _) in g.in_slice(i) {
+            crate::prefetch::prefetch(&team[j]);
         }
     }
 }
@@ -836,15 +891,17 @@ impl<S: TraceSink> Simulation<S> {
     /// on the parallel path with `split`, also each agent's κ − ρ of the
     /// metrics, and the team's extremes (returned; `None` otherwise).
     fn snapshot(&mut self, t: f64, split: bool) -> Option<Extremes> {
+        // The formation frame's heading, from the leader's sample (taken
+        // again, the same, in the loops below).
+        let heading = match self.sc.leader {
+            Some(l) => {
+                let s = sample_agent(&mut self.agents[l]);
+                self.heading
+                    .update(s.q[0], s.q[1], s.qd[0], s.qd[1], s.q[3])
+            }
+            None => 0.0,
+        };
         if let Some(par) = &mut self.par {
-            let heading = match self.sc.leader {
-                Some(l) => {
-                    let s = sample_agent(&mut self.agents[l]);
-                    self.heading
-                        .update(s.q[0], s.q[1], s.qd[0], s.qd[1], s.q[3])
-                }
-                None => 0.0,
-            };
             let metrics = split.then(|| self.metrics.cur_parts());
             let x = par.snapshot(
                 &mut self.agents,
@@ -857,23 +914,12 @@ impl<S: TraceSink> Simulation<S> {
             self.fill_truth();
             return split.then_some(x);
         }
-        for (i, a) in self.agents.iter_mut().enumerate() {
-            self.team[i] = sample_agent(a);
-        }
-        let heading = match self.sc.leader {
-            Some(l) => {
-                let s = &self.team[l];
-                self.heading
-                    .update(s.q[0], s.q[1], s.qd[0], s.qd[1], s.q[3])
+        let specs = &self.sc.agents;
+        for i in 0..self.agents.len() {
+            if let Some(ahead) = self.agents.get(i + SNAPSHOT_AHEAD) {
+                prefetch_snapshot(ahead, &specs[i + SNAPSHOT_AHEAD]);
             }
-            None => 0.0,
-        };
-        for (i, a) in self.sc.agents.iter().enumerate() {
-            self.team[i].rho = if self.agents[i].zero_offsets {
-                [0.0; 4]
-            } else {
-                a.offsets.eval(t, heading)
-            };
+            self.team[i] = sample_one(&mut self.agents[i], &specs[i], t, heading);
         }
         self.fill_truth();
         None
@@ -931,14 +977,41 @@ impl<S: TraceSink> Simulation<S> {
         // With a network the controllers run on this thread (their views
         // read the network's holds); the integration stays parallel.
         let Some(par) = self.par.as_mut().filter(|_| net.is_none()) else {
+            // On one thread, a step without a trace row integrates each
+            // agent right after its update too (one pass over the agents'
+            // states instead of two), as the parallel path does: the same
+            // numbers, and the same states after a divergence (the agents
+            // after the first failing one are not integrated). Not with
+            // watched formulas: a failure of theirs at t undoes the step.
+            let fuse = and_integrate && self.par.is_none() && self.watch.is_empty();
+            let (sc, ids) = (&*self.sc, &self.ids);
+            let mut failure = None;
+            // (By index: the loop also reads agent i + CONTROL_AHEAD.)
+            #[allow(clippy::needless_range_loop)]
             for i in 0..self.agents.len() {
+                if let Some(a) = self.agents.get(i + CONTROL_AHEAD) {
+                    let g = graph.filter(|_| net.is_none());
+                    let spec = &sc.agents[i + CONTROL_AHEAD];
+                    prefetch_control(a, spec, i + CONTROL_AHEAD, &self.team, g);
+                }
                 let mut view = TeamView::new(i, &self.team, graph, leader, law);
                 if let Some(net) = net {
                     view = net.view(view);
                 }
-                let d = control_agent(&mut self.agents[i], &view, t);
+                let a = &mut self.agents[i];
+                let d = control_agent(a, &view, t);
                 self.metrics.demand(i, &d.demand, &d.omega_sq, d.feasible);
+                if fuse
+                    && failure.is_none()
+                    && let Some(f) = integrate_agent(a, &sc.agents[i].disturbances, &sc.sim, t)
+                {
+                    failure = Some(Failure {
+                        agent: ids[i].clone(),
+                        ..f
+                    });
+                }
             }
+            self.fused_failure = failure;
             let truth = if self.truth.is_empty() {
                 &self.team
             } else {
@@ -946,13 +1019,14 @@ impl<S: TraceSink> Simulation<S> {
             };
             self.metrics.sample(t, truth);
             self.watch_formulas(t);
-            return false;
+            return fuse;
         };
         let inputs = par::TeamInputs {
             team: &self.team,
             graph,
             leader,
             law,
+            specs: &self.sc.agents,
         };
         let integrate = and_integrate.then_some((&*self.sc, &self.ids[..]));
         self.fused_failure = par.control(

@@ -38,13 +38,16 @@
 //! path is set up, a job is a closure on the stack.
 
 use super::crew::{Crew, Disjoint};
-use super::{AgentRt, Demand, Failure, control_agent, integrate_agent, sample_agent};
+use super::{
+    AgentRt, CONTROL_AHEAD, Demand, Failure, SNAPSHOT_AHEAD, control_agent, integrate_agent,
+    prefetch_control, prefetch_snapshot, sample_one,
+};
 use crate::control::{ChannelSample, TeamView};
 use crate::formation::FormationLaw;
 use crate::graph::Digraph;
 use crate::metrics::{Extremes, MetricsAccumulator, Split};
 use crate::model::AgentState;
-use crate::scenario::Scenario;
+use crate::scenario::{AgentSpec, Scenario};
 use std::ops::Range;
 use std::sync::Mutex;
 
@@ -86,6 +89,8 @@ pub(super) struct TeamInputs<'a> {
     pub leader: Option<usize>,
     /// How offsets enter the consensus sums.
     pub law: FormationLaw,
+    /// The agents' specifications (their disturbances, prefetched).
+    pub specs: &'a [AgentSpec],
 }
 
 impl TeamInputs<'_> {
@@ -219,12 +224,13 @@ impl Parallel {
             let (a, s) = unsafe { (agents.get(r.clone()), team.get(r.clone())) };
             // SAFETY: as above.
             let mut cur = cur.as_ref().map(|c| unsafe { c.get(r.clone()) });
-            for (k, (a, s)) in a.iter_mut().zip(s.iter_mut()).enumerate() {
+            for k in 0..a.len() {
                 let i = r.start + k;
-                *s = sample_agent(a);
-                if !a.zero_offsets {
-                    s.rho = sc.agents[i].offsets.eval(t, heading);
+                if let Some(ahead) = a.get(k + SNAPSHOT_AHEAD) {
+                    prefetch_snapshot(ahead, &sc.agents[i + SNAPSHOT_AHEAD]);
                 }
+                let s = &mut s[k];
+                *s = sample_one(&mut a[k], &sc.agents[i], t, heading);
                 if let Some(cur) = cur.as_mut() {
                     let d = &mut cur[k];
                     *d = crate::metrics::kappa_minus_rho(s);
@@ -304,9 +310,7 @@ impl Parallel {
                     let own = (j - 1) * PAIR_CHUNK..(j * PAIR_CHUNK).min(pairs.len());
                     // SAFETY: each pair chunk is one task, claimed once.
                     let (ints, prev) = unsafe { (ints.get(own.clone()), prev.get(own.clone())) };
-                    for ((&ab, ints), prev) in pairs[own].iter().zip(ints).zip(prev) {
-                        crate::metrics::pair_errors(ab, ints, prev, cur, *time);
-                    }
+                    crate::metrics::pairs_errors(&pairs[own], ints, prev, cur, *time);
                     return;
                 }
             };
@@ -320,9 +324,14 @@ impl Parallel {
                     form_d2.get(r.clone()),
                 )
             };
-            let each = a.iter_mut().zip(sl).zip(dm).zip(inf).zip(fd);
-            for (k, ((((a, slot), dm), inf), fd)) in each.enumerate() {
+            for k in 0..a.len() {
                 let i = r.start + k;
+                if let Some(ahead) = a.get(k + CONTROL_AHEAD) {
+                    let spec = &inputs.specs[i + CONTROL_AHEAD];
+                    prefetch_control(ahead, spec, i + CONTROL_AHEAD, team, inputs.graph);
+                }
+                let (a, slot, dm, inf, fd) =
+                    (&mut a[k], &mut sl[k], &mut dm[k], &mut inf[k], &mut fd[k]);
                 let d: Demand = control_agent(a, &inputs.view(i), t);
                 crate::metrics::record_demand(dm, inf, &d.demand, &d.omega_sq, d.feasible);
                 if let Some(rf) = form {
