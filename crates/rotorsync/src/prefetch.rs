@@ -41,6 +41,49 @@ pub(crate) fn prefetch<T: ?Sized>(x: &T) {
     let _ = x;
 }
 
+/// Asks for the cache lines that hold `*x` (up to [`MAX_LINES`]) with the
+/// intent to write them (`prefetchw`): a line another core has read is
+/// taken over ahead of the store instead of at it. Where the processor
+/// lacks the instruction (CPUID 8000_0001h ECX bit 8; every x86-64 AMD
+/// processor and Intel's since Broadwell have it), an ordinary [`prefetch`].
+#[inline(always)]
+pub(crate) fn prefetch_write<T: ?Sized>(x: &mut T) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if !*HAS_PREFETCHW {
+            return prefetch(x);
+        }
+        let p = std::ptr::from_mut(x).cast::<u8>().cast_const();
+        let bytes = std::mem::size_of_val(x).max(1);
+        let first = p.addr() & !(LINE - 1);
+        let lines = ((p.addr() + bytes - 1 - first) / LINE + 1).min(MAX_LINES);
+        for k in 0..lines {
+            let line = p.wrapping_add(first + k * LINE - p.addr());
+            // SAFETY: as for `prefetch`: a hint that neither faults nor
+            // reads or writes anything the program observes; the processor
+            // has the instruction (`HAS_PREFETCHW`).
+            unsafe {
+                std::arch::asm!(
+                    "prefetchw [{0}]",
+                    in(reg) line,
+                    options(nostack, readonly, preserves_flags)
+                );
+            }
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = x;
+}
+
+/// Whether the processor has `prefetchw` (CPUID 8000_0001h, ECX bit 8,
+/// "3DNowPrefetch"/PRFCHW).
+#[cfg(target_arch = "x86_64")]
+static HAS_PREFETCHW: std::sync::LazyLock<bool> = std::sync::LazyLock::new(|| {
+    use std::arch::x86_64::__cpuid;
+    let max_ext = __cpuid(0x8000_0000).eax;
+    max_ext >= 0x8000_0001 && __cpuid(0x8000_0001).ecx & (1 << 8) != 0
+});
+
 /// Most lines one [`prefetch`] asks for (a controller's state, about 1.2 kB,
 /// is 20 lines).
 pub(crate) const MAX_LINES: usize = 32;

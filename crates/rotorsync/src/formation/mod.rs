@@ -76,8 +76,14 @@ impl Offsets {
     /// Offsets `[x, y, h, ψ]` at time `t` with the x–y part rotated by `heading`.
     #[inline]
     pub fn eval(&self, t: f64, heading: f64) -> [f64; 4] {
+        self.eval_rotated(t, heading.sin_cos())
+    }
+
+    /// [`Offsets::eval`] with the heading given as its `(sin, cos)` (taken
+    /// once for a whole team: the same numbers).
+    #[inline]
+    pub fn eval_rotated(&self, t: f64, (s, c): (f64, f64)) -> [f64; 4] {
         let (a, b) = (self.x.eval(t), self.y.eval(t));
-        let (s, c) = heading.sin_cos();
         [
             c * a - s * b,
             s * a + c * b,

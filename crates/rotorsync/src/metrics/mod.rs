@@ -446,6 +446,19 @@ impl MetricsAccumulator {
         (&mut self.cur, &self.in_team)
     }
 
+    /// Exchanges the per-agent κ − ρ with `other` (of the same length): the
+    /// parallel path fills the next sample's while the pair integrals still
+    /// read this one's.
+    pub(crate) fn swap_cur(&mut self, other: &mut Vec<[f64; 4]>) {
+        debug_assert_eq!(self.cur.len(), other.len());
+        std::mem::swap(&mut self.cur, other);
+    }
+
+    /// Per agent, whether it is one of the team the metrics follow.
+    pub(crate) fn in_team(&self) -> &[bool] {
+        &self.in_team
+    }
+
     /// The rest of a sample at `t` once the per-agent and per-pair parts
     /// are done: the spread per channel, the consensus bookkeeping and the
     /// formation error (`form(f)`: agent f's squared distance to its slot

@@ -34,7 +34,7 @@ use crate::control::{
     AgentController, BuildContext, ChannelSample, Command, ControlError, Controller, OwnView,
     TeamView,
 };
-use crate::formation::HeadingTracker;
+use crate::formation::{FormationFrame, HeadingTracker};
 use crate::graph::Digraph;
 use crate::integrate::{IntegratorKind, dopri5_integrate, rk4_step, rk4_step_from_k1};
 use crate::metrics::Extremes;
@@ -273,14 +273,31 @@ fn own_view<'a>(
 }
 
 /// Agent `a`'s (`spec`'s) sample for the snapshot at time t: its channels
-/// ([`sample_agent`]) and its formation offsets (formation frame `heading`).
+/// ([`sample_agent`]) and its formation offsets (the formation frame's
+/// heading given as its `(sin, cos)`).
 #[inline(always)]
-fn sample_one(a: &mut AgentRt, spec: &AgentSpec, t: f64, heading: f64) -> ChannelSample {
+fn sample_one(a: &mut AgentRt, spec: &AgentSpec, t: f64, heading: (f64, f64)) -> ChannelSample {
     let mut s = sample_agent(a);
     if !a.zero_offsets {
-        s.rho = spec.offsets.eval(t, heading);
+        s.rho = spec.offsets.eval_rotated(t, heading);
     }
     s
+}
+
+/// When the parallel path takes, in the integration of step `step`, the
+/// snapshot of the next step (`par::Presample`): when the next step is a
+/// control instant of the run and the formation frame's heading does not
+/// depend on the leader's state (inertial, or no leader: heading 0). The
+/// caller checks that the metrics split (no sensors, no network).
+fn presample_at(sc: &Scenario, step: usize) -> Option<par::PresampleAt> {
+    let s = &sc.sim;
+    let next = step + 1;
+    let fixed = sc.formation_frame == FormationFrame::Inertial || sc.leader.is_none();
+    (fixed && next < s.steps && next.is_multiple_of(s.control_every)).then(|| par::PresampleAt {
+        step: next,
+        t: next as f64 * s.dt,
+        heading: 0.0_f64.sin_cos(),
+    })
 }
 
 /// Agents ahead of the one being sampled that the snapshot loops prefetch
@@ -900,8 +917,14 @@ impl<S: TraceSink> Simulation<S> {
                     .update(s.q[0], s.q[1], s.qd[0], s.qd[1], s.q[3])
             }
             None => 0.0,
-        };
+        }
+        .sin_cos();
         if let Some(par) = &mut self.par {
+            if split
+                && let Some(x) = par.take_presample(self.step, &mut self.team, &mut self.metrics)
+            {
+                return Some(x);
+            }
             let metrics = split.then(|| self.metrics.cur_parts());
             let x = par.snapshot(
                 &mut self.agents,
@@ -918,6 +941,7 @@ impl<S: TraceSink> Simulation<S> {
         for i in 0..self.agents.len() {
             if let Some(ahead) = self.agents.get(i + SNAPSHOT_AHEAD) {
                 prefetch_snapshot(ahead, &specs[i + SNAPSHOT_AHEAD]);
+                crate::prefetch::prefetch_write(&mut self.team[i + SNAPSHOT_AHEAD]);
             }
             self.team[i] = sample_one(&mut self.agents[i], &specs[i], t, heading);
         }
@@ -1029,12 +1053,14 @@ impl<S: TraceSink> Simulation<S> {
             specs: &self.sc.agents,
         };
         let integrate = and_integrate.then_some((&*self.sc, &self.ids[..]));
+        let pre = split.then(|| presample_at(&self.sc, self.step)).flatten();
         self.fused_failure = par.control(
             &mut self.agents,
             inputs,
             &mut self.metrics,
             split,
             integrate,
+            pre,
             t,
         );
         match extremes {
@@ -1101,7 +1127,12 @@ impl<S: TraceSink> Simulation<S> {
     fn integrate(&mut self, t: f64) -> Option<Failure> {
         let (sc, ids) = (&*self.sc, &self.ids);
         if let Some(par) = &mut self.par {
-            return par.integrate(&mut self.agents, sc, ids, t);
+            let pre = presample_at(sc, self.step)
+                .filter(|_| {
+                    self.metrics.splits() && self.truth.is_empty() && self.network.is_none()
+                })
+                .map(|at| (at, self.metrics.in_team()));
+            return par.integrate(&mut self.agents, sc, ids, pre, t);
         }
         for (i, a) in self.agents.iter_mut().enumerate() {
             if let Some(f) = integrate_agent(a, &sc.agents[i].disturbances, &sc.sim, t) {
@@ -1174,7 +1205,7 @@ impl<S: TraceSink> Simulation<S> {
                 // A watched formula failed at t: the run stops before the
                 // step (a fused integration is undone; the states, and so
                 // the last trace row, are those at t).
-                if integrated && let Some(par) = &self.par {
+                if integrated && let Some(par) = &mut self.par {
                     par.undo_step(&mut self.agents);
                 }
                 self.record(t, true);

@@ -47,6 +47,7 @@ use crate::formation::FormationLaw;
 use crate::graph::Digraph;
 use crate::metrics::{Extremes, MetricsAccumulator, Split};
 use crate::model::AgentState;
+use crate::prefetch::prefetch_write;
 use crate::scenario::{AgentSpec, Scenario};
 use std::ops::Range;
 use std::sync::Mutex;
@@ -104,7 +105,42 @@ impl TeamInputs<'_> {
 #[derive(Clone, Debug, Default)]
 struct Partial {
     extremes: Extremes,
+    /// The extremes of the snapshot taken ahead ([`Presample`]).
+    next_extremes: Extremes,
     failure: Option<(usize, Failure)>,
+}
+
+/// The snapshot of the next control instant, taken by the phase that
+/// integrates up to it: each agent sampled right after its integration
+/// (its state is at hand, and the stores of its sample go out while the
+/// next agent is computed), so that the next control instant has no
+/// snapshot phase of its own. The same numbers as that phase: the same
+/// `sample_one` and κ − ρ of the same states, at the same time `t`, in a
+/// formation frame whose heading does not depend on the leader's state
+/// (`heading`: its sin and cos), into buffers of their own (the pair
+/// integrals of this instant still read the current κ − ρ, and the
+/// current snapshot stays the one [`Simulation::set_controller`] resets
+/// from).
+///
+/// [`Simulation::set_controller`]: super::Simulation::set_controller
+#[derive(Clone, Copy)]
+struct Presample<'a> {
+    /// When.
+    at: PresampleAt,
+    /// Per agent, whether the metrics' extremes take it in.
+    in_team: &'a [bool],
+}
+
+/// When to take the snapshot ahead ([`Presample`]), without the metrics'
+/// team (which the parallel path keeps).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct PresampleAt {
+    /// The step of the next control instant.
+    pub step: usize,
+    /// Its time.
+    pub t: f64,
+    /// The formation frame's heading, sin and cos.
+    pub heading: (f64, f64),
 }
 
 /// The crew and the per-agent slots of the parallel path.
@@ -118,6 +154,14 @@ pub(super) struct Parallel {
     form_d2: Vec<f64>,
     /// One per member, each written by its member only (uncontended locks).
     partials: Vec<Mutex<Partial>>,
+    /// The snapshot taken ahead ([`Presample`]), its κ − ρ and extremes, and
+    /// the step it is for (`None`: none taken, or no longer valid).
+    next: Vec<ChannelSample>,
+    next_cur: Vec<[f64; 4]>,
+    next_extremes: Extremes,
+    next_step: Option<usize>,
+    /// The metrics' team (per agent), for the extremes of `next`.
+    in_team: Vec<bool>,
 }
 
 /// The lower-index failure of two.
@@ -174,6 +218,7 @@ fn phase(
     for p in partials {
         let p = take(p);
         all.extremes.merge(&p.extremes);
+        all.next_extremes.merge(&p.next_extremes);
         all.failure = first_failure(all.failure, p.failure);
     }
     all
@@ -191,7 +236,45 @@ impl Parallel {
             chunk,
             slots: vec![Slot::default(); n],
             form_d2: vec![0.0; n],
+            next: Vec::new(),
+            next_cur: Vec::new(),
+            next_extremes: Extremes::default(),
+            next_step: None,
+            in_team: Vec::new(),
         }
+    }
+
+    /// The snapshot taken ahead for `step`, if there is one: exchanged into
+    /// `team` and the metrics' κ − ρ, its extremes returned.
+    pub(super) fn take_presample(
+        &mut self,
+        step: usize,
+        team: &mut Vec<ChannelSample>,
+        metrics: &mut MetricsAccumulator,
+    ) -> Option<Extremes> {
+        if self.next_step.take() != Some(step) {
+            return None;
+        }
+        std::mem::swap(team, &mut self.next);
+        metrics.swap_cur(&mut self.next_cur);
+        Some(std::mem::take(&mut self.next_extremes))
+    }
+
+    /// Sizes the buffers of a snapshot taken ahead and keeps the metrics'
+    /// team `in_team` (once).
+    fn presample_buffers(&mut self, in_team: &[bool]) {
+        if self.next.len() != self.n {
+            self.next = vec![ChannelSample::default(); self.n];
+            self.next_cur = vec![[0.0; 4]; self.n];
+            self.in_team = in_team.to_vec();
+        }
+    }
+
+    /// After a phase that took the snapshot ahead for `pre` (and found
+    /// `failure`): keeps it, or drops it after a divergence.
+    fn keep_presample(&mut self, pre: Option<PresampleAt>, failure: bool, extremes: Extremes) {
+        self.next_step = pre.filter(|_| !failure).map(|p| p.step);
+        self.next_extremes = extremes;
     }
 
     /// Threads of the crew.
@@ -200,7 +283,7 @@ impl Parallel {
     }
 
     /// Fills `team` with every agent's channels and formation offsets at
-    /// time t (`heading`: the formation frame's, from the leader); with
+    /// time t (`heading`: the formation frame's sin and cos, from the leader); with
     /// `metrics` (where they split), each agent's κ − ρ into it and the team
     /// agents' extremes, returned.
     pub(super) fn snapshot(
@@ -209,7 +292,7 @@ impl Parallel {
         team: &mut [ChannelSample],
         metrics: Option<(&mut [[f64; 4]], &[bool])>,
         sc: &Scenario,
-        heading: f64,
+        heading: (f64, f64),
         t: f64,
     ) -> Extremes {
         let (agents, team) = (Disjoint::new(agents), Disjoint::new(team));
@@ -224,11 +307,13 @@ impl Parallel {
             let (a, s) = unsafe { (agents.get(r.clone()), team.get(r.clone())) };
             // SAFETY: as above.
             let mut cur = cur.as_ref().map(|c| unsafe { c.get(r.clone()) });
+            let specs = &sc.agents[r.clone()];
+            for k in 0..SNAPSHOT_AHEAD {
+                prefetch_sample(k, a, specs, s, cur.as_deref_mut());
+            }
             for k in 0..a.len() {
                 let i = r.start + k;
-                if let Some(ahead) = a.get(k + SNAPSHOT_AHEAD) {
-                    prefetch_snapshot(ahead, &sc.agents[i + SNAPSHOT_AHEAD]);
-                }
+                prefetch_sample(k + SNAPSHOT_AHEAD, a, specs, s, cur.as_deref_mut());
                 let s = &mut s[k];
                 *s = sample_one(&mut a[k], &sc.agents[i], t, heading);
                 if let Some(cur) = cur.as_mut() {
@@ -257,11 +342,23 @@ impl Parallel {
         metrics: &mut MetricsAccumulator,
         split: bool,
         integrate: Option<(&Scenario, &[String])>,
+        pre: Option<PresampleAt>,
         t: f64,
     ) -> Option<Failure> {
+        let pre = pre.filter(|_| integrate.is_some());
+        if pre.is_some() {
+            self.presample_buffers(metrics.in_team());
+        }
+        let at = pre;
+        let in_team = &self.in_team[..];
+        let pre = at.map(|at| Presample { at, in_team });
         let agents_d = Disjoint::new(agents);
         let slots = Disjoint::new(&mut self.slots);
         let form_d2 = Disjoint::new(&mut self.form_d2);
+        let (next_d, next_cur_d) = (
+            Disjoint::new(&mut self.next),
+            Disjoint::new(&mut self.next_cur),
+        );
         let Split {
             cur,
             pairs,
@@ -324,12 +421,15 @@ impl Parallel {
                     form_d2.get(r.clone()),
                 )
             };
+            // SAFETY: as above.
+            let mut next =
+                pre.map(|_| unsafe { (next_d.get(r.clone()), next_cur_d.get(r.clone())) });
+            for k in 0..CONTROL_AHEAD {
+                prefetch_update(k, r.start, a, &inputs);
+            }
             for k in 0..a.len() {
                 let i = r.start + k;
-                if let Some(ahead) = a.get(k + CONTROL_AHEAD) {
-                    let spec = &inputs.specs[i + CONTROL_AHEAD];
-                    prefetch_control(ahead, spec, i + CONTROL_AHEAD, team, inputs.graph);
-                }
+                prefetch_update(k + CONTROL_AHEAD, r.start, a, &inputs);
                 let (a, slot, dm, inf, fd) =
                     (&mut a[k], &mut sl[k], &mut dm[k], &mut inf[k], &mut fd[k]);
                 let d: Demand = control_agent(a, &inputs.view(i), t);
@@ -339,15 +439,22 @@ impl Parallel {
                 }
                 if let Some((sc, _)) = integrate {
                     let f = integrate_one(a, slot, i, sc, t);
+                    if f.is_none()
+                        && let (Some(p), Some((ns, nc))) = (&pre, next.as_mut())
+                    {
+                        let x = &mut part.next_extremes;
+                        presample_one(a, &sc.agents[i], i, p, (&mut ns[k], &mut nc[k]), x);
+                    }
                     part.failure = first_failure(part.failure.take(), f);
                 }
             }
         });
-        let failure = result.failure;
-        match integrate {
-            Some((_, ids)) => self.after_failure(agents, ids, failure),
+        let failure = match integrate {
+            Some((_, ids)) => self.after_failure(agents, ids, result.failure),
             None => None,
-        }
+        };
+        self.keep_presample(at, failure.is_some(), result.next_extremes);
+        failure
     }
 
     /// The formation term of agent `i` at the last split sample.
@@ -363,29 +470,51 @@ impl Parallel {
         agents: &mut [AgentRt],
         sc: &Scenario,
         ids: &[String],
+        pre: Option<(PresampleAt, &[bool])>,
         t: f64,
     ) -> Option<Failure> {
+        if let Some((_, in_team)) = pre {
+            self.presample_buffers(in_team);
+        }
+        let at = pre.map(|(at, _)| at);
+        let in_team = &self.in_team[..];
+        let pre = at.map(|at| Presample { at, in_team });
         let agents_d = Disjoint::new(agents);
         let slots = Disjoint::new(&mut self.slots);
+        let (next_d, next_cur_d) = (
+            Disjoint::new(&mut self.next),
+            Disjoint::new(&mut self.next_cur),
+        );
         let shape = (self.n, self.chunk, 0);
-        let failure = phase(&mut self.crew, &self.partials, shape, &|task, part| {
+        let result = phase(&mut self.crew, &self.partials, shape, &|task, part| {
             let Task::Agents(r) = task else { return };
             // SAFETY: `r` is a chunk this member claimed, used once per slice.
             let (a, sl) = unsafe { (agents_d.get(r.clone()), slots.get(r.clone())) };
+            // SAFETY: as above.
+            let mut next =
+                pre.map(|_| unsafe { (next_d.get(r.clone()), next_cur_d.get(r.clone())) });
             for (k, (a, slot)) in a.iter_mut().zip(sl).enumerate() {
                 let i = r.start + k;
                 let f = integrate_one(a, slot, i, sc, t);
+                if f.is_none()
+                    && let (Some(p), Some((ns, nc))) = (&pre, next.as_mut())
+                {
+                    let x = &mut part.next_extremes;
+                    presample_one(a, &sc.agents[i], i, p, (&mut ns[k], &mut nc[k]), x);
+                }
                 part.failure = first_failure(part.failure.take(), f);
             }
-        })
-        .failure;
-        self.after_failure(agents, ids, failure)
+        });
+        let failure = self.after_failure(agents, ids, result.failure);
+        self.keep_presample(at, failure.is_some(), result.next_extremes);
+        failure
     }
 
     /// Puts every agent back to its state before the step just integrated
     /// (a step that must not have happened: a watched formula failed at
     /// its control instant).
-    pub(super) fn undo_step(&self, agents: &mut [AgentRt]) {
+    pub(super) fn undo_step(&mut self, agents: &mut [AgentRt]) {
+        self.next_step = None;
         for (a, slot) in agents.iter_mut().zip(&self.slots) {
             a.state = slot.prev;
             a.h_adapt = slot.prev_h;
@@ -414,6 +543,56 @@ impl Parallel {
             agent: ids[k].clone(),
             ..failure
         })
+    }
+}
+
+/// Agent `a`'s (index `i`, `spec`) part of the snapshot taken ahead for
+/// `p`, as the snapshot phase computes it: its sample and κ − ρ into
+/// `(s, cur)`, the latter into the extremes `x` if the metrics' team has it.
+#[inline(always)]
+fn presample_one(
+    a: &mut AgentRt,
+    spec: &AgentSpec,
+    i: usize,
+    p: &Presample<'_>,
+    (s, cur): (&mut ChannelSample, &mut [f64; 4]),
+    x: &mut Extremes,
+) {
+    *s = sample_one(a, spec, p.at.t, p.at.heading);
+    *cur = crate::metrics::kappa_minus_rho(s);
+    if p.in_team[i] {
+        x.add(cur);
+    }
+}
+
+/// Prefetches what the control update reads of agent `k` of a chunk `a`
+/// that starts at agent `start`, if the chunk has it ([`prefetch_control`]).
+#[inline(always)]
+fn prefetch_update(k: usize, start: usize, a: &[AgentRt], inputs: &TeamInputs<'_>) {
+    if let Some(x) = a.get(k) {
+        let i = start + k;
+        prefetch_control(x, &inputs.specs[i], i, inputs.team, inputs.graph);
+    }
+}
+
+/// Prefetches what the snapshot reads and writes of agent `k` of a chunk
+/// (`a`, `specs`; its sample `s` and its κ − ρ `cur`), if the chunk has it:
+/// the lines it writes are taken with the intent to write, as the other
+/// members have read them since the last snapshot.
+#[inline(always)]
+fn prefetch_sample(
+    k: usize,
+    a: &[AgentRt],
+    specs: &[crate::scenario::AgentSpec],
+    s: &mut [ChannelSample],
+    cur: Option<&mut [[f64; 4]]>,
+) {
+    if let Some(x) = a.get(k) {
+        prefetch_snapshot(x, &specs[k]);
+        prefetch_write(&mut s[k]);
+        if let Some(c) = cur {
+            prefetch_write(&mut c[k]);
+        }
     }
 }
 

@@ -296,3 +296,81 @@ fn a_formula_failing_mid_run_stops_two_threads_where_it_stops_one() {
         assert_identical(&one, &two, &format!("formula failure, {drive:?}"));
     }
 }
+
+/// Formation offsets for every agent of a swarm's text (before its
+/// `initial`), so that the snapshot's offsets are not all zero.
+fn with_offsets(src: &str) -> String {
+    src.replace(
+        "\ninitial = { ",
+        "\nformation = { x = \"0.5*sin(t)\", y = -0.25, altitude = 0.1 }\ninitial = { ",
+    )
+}
+
+#[test]
+fn the_snapshot_taken_ahead_in_the_integration_matches_one_thread() {
+    // The parallel path samples each agent for the next control instant
+    // right after integrating it (when the formation frame's heading is
+    // fixed and the next step is a control instant): with steps that fuse
+    // control and integration (no trace row), steps that do not (a row),
+    // control instants every second step, time-varying offsets, and a
+    // leader-yaw frame (where it is not taken ahead), on a traced and an
+    // untraced run.
+    // (The paper's gains are tuned for a 1 ms control period: at 2 ms the
+    // swarm diverges after a few control instants, which both paths must
+    // report alike.)
+    let cases = [
+        ("1 ms control", "", 0.01, true),
+        ("2 ms control", "control_period = 0.002\n", 0.01, false),
+        ("a row every step", "", 0.001, true),
+    ];
+    let frames = [
+        ("", "inertial"),
+        ("[formation]\nframe = \"leader_yaw\"\n", "leader_yaw"),
+    ];
+    for (what, extra, record, converges) in cases {
+        for (frame, fname) in frames {
+            let sw = Swarm {
+                t_final: 0.12,
+                record_every: record,
+                sim_extra: extra.into(),
+                ..Swarm::default()
+            };
+            let src = with_offsets(&sw.toml()) + frame;
+            assert!(src.contains("formation = { x"), "offsets were added");
+            let sc = Scenario::from_toml_str(&src, "swarm")
+                .unwrap_or_else(|e| panic!("refused: {e}\n{src}"));
+            let label = format!("{what}, {fname} frame");
+            let one = run(&sc, Drive::Threads(1));
+            assert_eq!(
+                one.outcome.failure.is_none(),
+                converges,
+                "{label}: {:?}",
+                one.outcome.failure
+            );
+            for drive in [Drive::Threads(2), Drive::Chunked(2, 5)] {
+                let two = run(&sc, drive);
+                assert_eq!(two.threads, 2);
+                assert_identical(&one, &two, &format!("{label}, {drive:?}"));
+            }
+            // Untraced: every step without a row.
+            let untraced = |threads: usize| {
+                let mut sim = Simulation::new(sc.clone()).expect("builds");
+                sim.set_threads(threads).expect("threads");
+                let out = sim.run();
+                let finals: Vec<Vec<u64>> = sim.states().map(|s| bits(s)).collect();
+                let failure = failure_bits(&out.failure);
+                (
+                    serde_json::to_string(&out.metrics).unwrap(),
+                    finals,
+                    out.steps,
+                    failure,
+                )
+            };
+            assert_eq!(untraced(1), untraced(2), "{label}, untraced");
+            assert_eq!(
+                untraced(1).1,
+                one.finals.iter().map(|s| bits(s)).collect::<Vec<_>>()
+            );
+        }
+    }
+}
