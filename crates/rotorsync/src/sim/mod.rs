@@ -1001,41 +1001,21 @@ impl<S: TraceSink> Simulation<S> {
         // With a network the controllers run on this thread (their views
         // read the network's holds); the integration stays parallel.
         let Some(par) = self.par.as_mut().filter(|_| net.is_none()) else {
-            // On one thread, a step without a trace row integrates each
-            // agent right after its update too (one pass over the agents'
-            // states instead of two), as the parallel path does: the same
-            // numbers, and the same states after a divergence (the agents
-            // after the first failing one are not integrated). Not with
-            // watched formulas: a failure of theirs at t undoes the step.
-            let fuse = and_integrate && self.par.is_none() && self.watch.is_empty();
-            let (sc, ids) = (&*self.sc, &self.ids);
-            let mut failure = None;
             // (By index: the loop also reads agent i + CONTROL_AHEAD.)
             #[allow(clippy::needless_range_loop)]
             for i in 0..self.agents.len() {
                 if let Some(a) = self.agents.get(i + CONTROL_AHEAD) {
                     let g = graph.filter(|_| net.is_none());
-                    let spec = &sc.agents[i + CONTROL_AHEAD];
+                    let spec = &self.sc.agents[i + CONTROL_AHEAD];
                     prefetch_control(a, spec, i + CONTROL_AHEAD, &self.team, g);
                 }
                 let mut view = TeamView::new(i, &self.team, graph, leader, law);
                 if let Some(net) = net {
                     view = net.view(view);
                 }
-                let a = &mut self.agents[i];
-                let d = control_agent(a, &view, t);
+                let d = control_agent(&mut self.agents[i], &view, t);
                 self.metrics.demand(i, &d.demand, &d.omega_sq, d.feasible);
-                if fuse
-                    && failure.is_none()
-                    && let Some(f) = integrate_agent(a, &sc.agents[i].disturbances, &sc.sim, t)
-                {
-                    failure = Some(Failure {
-                        agent: ids[i].clone(),
-                        ..f
-                    });
-                }
             }
-            self.fused_failure = failure;
             let truth = if self.truth.is_empty() {
                 &self.team
             } else {
@@ -1043,7 +1023,7 @@ impl<S: TraceSink> Simulation<S> {
             };
             self.metrics.sample(t, truth);
             self.watch_formulas(t);
-            return fuse;
+            return false;
         };
         let inputs = par::TeamInputs {
             team: &self.team,
@@ -1135,6 +1115,11 @@ impl<S: TraceSink> Simulation<S> {
             return par.integrate(&mut self.agents, sc, ids, pre, t);
         }
         for (i, a) in self.agents.iter_mut().enumerate() {
+            // The specifications are far apart (about 1 kB each): their
+            // lists of disturbances a few agents ahead (a hint).
+            if let Some(ahead) = sc.agents.get(i + SNAPSHOT_AHEAD) {
+                crate::prefetch::prefetch(&ahead.disturbances);
+            }
             if let Some(f) = integrate_agent(a, &sc.agents[i].disturbances, &sc.sim, t) {
                 return Some(Failure {
                     agent: ids[i].clone(),

@@ -6,7 +6,8 @@
 //! Why the results cannot depend on the number of threads:
 //!
 //! * every controller reads the same snapshot (`team`, filled in a phase
-//!   before any controller runs) and writes only its own agent;
+//!   before any controller runs, or in the integration of the step before
+//!   into a buffer of its own) and writes only its own agent;
 //! * each agent's arithmetic is the sequential loop's own code
 //!   (`sample_agent`, `control_agent`, `integrate_agent`, the metrics'
 //!   kernels `kappa_minus_rho`, `pair_errors`, `record_demand`,
@@ -29,10 +30,28 @@
 //! step writes a trace row, its integration right after (a controller reads
 //! the snapshot, never another agent's state), with its demand and
 //! formation terms; in the same phase each member integrates its share of
-//! the metric pairs, and the last member runs the separation check first
-//! (the others take its chunks meanwhile). A step with a trace row
-//! integrates in a third phase after the row; a step without control is one
-//! phase.
+//! the metric pairs, and the member that claims it first runs the
+//! separation check (the others take its chunks meanwhile). A step with a
+//! trace row integrates in a third phase after the row; a step without
+//! control is one phase.
+//!
+//! The snapshot phase usually does not run: where the formation frame's
+//! heading does not depend on the leader's state (inertial, the paper's
+//! experiments, or no leader) and the next step is a control instant, the
+//! phase that integrates an agent samples it for the next instant right
+//! after ([`Presample`]), into buffers of its own that the next control
+//! instant swaps in. A control step is then one phase: one hand-over
+//! between the members fewer, one pass over the agents' states fewer, and
+//! the stores of the snapshot, whose lines the other members have read at
+//! the last instant and must give up, overlap with the next agent's
+//! arithmetic instead of following each other in a short loop (measured,
+//! `docs/performance.md`, "Swarms at scale").
+//!
+//! The loops prefetch, a few agents ahead, what they read at random or
+//! sparsely (`crate::prefetch`): the in-neighbours' samples, the
+//! controller's state, the disturbances, the snapshot's lines to be
+//! written (with the intent to write); a chunk prefetches its first agents
+//! before it starts.
 //!
 //! Nothing is allocated per step: the slots and partials are sized when the
 //! path is set up, a job is a closure on the stack.
