@@ -437,6 +437,7 @@ impl MetricsAccumulator {
             separation: &mut self.separation,
             time,
             formation,
+            in_team: &self.in_team,
         }
     }
 
@@ -759,6 +760,8 @@ pub(crate) struct Split<'a> {
     pub separation: &'a mut separation::Separation,
     pub time: PairTime,
     pub formation: Option<usize>,
+    /// Per agent, whether it is one of the team (its κ − ρ in the extremes).
+    pub in_team: &'a [bool],
 }
 
 /// One control instant's demand of an agent into its slot (see

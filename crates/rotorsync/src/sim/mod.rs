@@ -285,7 +285,7 @@ fn sample_one(a: &mut AgentRt, spec: &AgentSpec, t: f64, heading: (f64, f64)) ->
 }
 
 /// When the parallel path takes, in the integration of step `step`, the
-/// snapshot of the next step (`par::Presample`): when the next step is a
+/// snapshot of the next step (`par::PresampleAt`): when the next step is a
 /// control instant of the run and the formation frame's heading does not
 /// depend on the leader's state (inertial, or no leader: heading 0). The
 /// caller checks that the metrics split (no sensors, no network).

@@ -39,7 +39,7 @@
 //! heading does not depend on the leader's state (inertial, the paper's
 //! experiments, or no leader) and the next step is a control instant, the
 //! phase that integrates an agent samples it for the next instant right
-//! after ([`Presample`]), into buffers of its own that the next control
+//! after ([`PresampleAt`]), into buffers of its own that the next control
 //! instant swaps in. A control step is then one phase: one hand-over
 //! between the members fewer, one pass over the agents' states fewer, and
 //! the stores of the snapshot, whose lines the other members have read at
@@ -124,12 +124,12 @@ impl TeamInputs<'_> {
 #[derive(Clone, Debug, Default)]
 struct Partial {
     extremes: Extremes,
-    /// The extremes of the snapshot taken ahead ([`Presample`]).
+    /// The extremes of the snapshot taken ahead ([`PresampleAt`]).
     next_extremes: Extremes,
     failure: Option<(usize, Failure)>,
 }
 
-/// The snapshot of the next control instant, taken by the phase that
+/// When to take the snapshot of the next control instant in the phase that
 /// integrates up to it: each agent sampled right after its integration
 /// (its state is at hand, and the stores of its sample go out while the
 /// next agent is computed), so that the next control instant has no
@@ -142,16 +142,6 @@ struct Partial {
 /// from).
 ///
 /// [`Simulation::set_controller`]: super::Simulation::set_controller
-#[derive(Clone, Copy)]
-struct Presample<'a> {
-    /// When.
-    at: PresampleAt,
-    /// Per agent, whether the metrics' extremes take it in.
-    in_team: &'a [bool],
-}
-
-/// When to take the snapshot ahead ([`Presample`]), without the metrics'
-/// team (which the parallel path keeps).
 #[derive(Clone, Copy, Debug)]
 pub(super) struct PresampleAt {
     /// The step of the next control instant.
@@ -173,14 +163,12 @@ pub(super) struct Parallel {
     form_d2: Vec<f64>,
     /// One per member, each written by its member only (uncontended locks).
     partials: Vec<Mutex<Partial>>,
-    /// The snapshot taken ahead ([`Presample`]), its κ − ρ and extremes, and
+    /// The snapshot taken ahead ([`PresampleAt`]), its κ − ρ and extremes, and
     /// the step it is for (`None`: none taken, or no longer valid).
     next: Vec<ChannelSample>,
     next_cur: Vec<[f64; 4]>,
     next_extremes: Extremes,
     next_step: Option<usize>,
-    /// The metrics' team (per agent), for the extremes of `next`.
-    in_team: Vec<bool>,
 }
 
 /// The lower-index failure of two.
@@ -259,7 +247,6 @@ impl Parallel {
             next_cur: Vec::new(),
             next_extremes: Extremes::default(),
             next_step: None,
-            in_team: Vec::new(),
         }
     }
 
@@ -279,13 +266,11 @@ impl Parallel {
         Some(std::mem::take(&mut self.next_extremes))
     }
 
-    /// Sizes the buffers of a snapshot taken ahead and keeps the metrics'
-    /// team `in_team` (once).
-    fn presample_buffers(&mut self, in_team: &[bool]) {
+    /// Sizes the buffers of a snapshot taken ahead (once).
+    fn presample_buffers(&mut self) {
         if self.next.len() != self.n {
             self.next = vec![ChannelSample::default(); self.n];
             self.next_cur = vec![[0.0; 4]; self.n];
-            self.in_team = in_team.to_vec();
         }
     }
 
@@ -333,15 +318,10 @@ impl Parallel {
             for k in 0..a.len() {
                 let i = r.start + k;
                 prefetch_sample(k + SNAPSHOT_AHEAD, a, specs, s, cur.as_deref_mut());
-                let s = &mut s[k];
-                *s = sample_one(&mut a[k], &sc.agents[i], t, heading);
-                if let Some(cur) = cur.as_mut() {
-                    let d = &mut cur[k];
-                    *d = crate::metrics::kappa_minus_rho(s);
-                    if in_team[i] {
-                        part.extremes.add(d);
-                    }
-                }
+                let m = cur
+                    .as_mut()
+                    .map(|c| (&mut c[k], in_team, &mut part.extremes));
+                snapshot_one(&mut a[k], &sc.agents[i], i, (t, heading), &mut s[k], m);
             }
         })
         .extremes
@@ -366,11 +346,8 @@ impl Parallel {
     ) -> Option<Failure> {
         let pre = pre.filter(|_| integrate.is_some());
         if pre.is_some() {
-            self.presample_buffers(metrics.in_team());
+            self.presample_buffers();
         }
-        let at = pre;
-        let in_team = &self.in_team[..];
-        let pre = at.map(|at| Presample { at, in_team });
         let agents_d = Disjoint::new(agents);
         let slots = Disjoint::new(&mut self.slots);
         let form_d2 = Disjoint::new(&mut self.form_d2);
@@ -388,6 +365,7 @@ impl Parallel {
             separation,
             time,
             formation,
+            in_team,
             ..
         } = metrics.split(t);
         let (demand, infeasible) = (Disjoint::new(demand), Disjoint::new(infeasible));
@@ -459,10 +437,10 @@ impl Parallel {
                 if let Some((sc, _)) = integrate {
                     let f = integrate_one(a, slot, i, sc, t);
                     if f.is_none()
-                        && let (Some(p), Some((ns, nc))) = (&pre, next.as_mut())
+                        && let (Some(at), Some((ns, nc))) = (&pre, next.as_mut())
                     {
-                        let x = &mut part.next_extremes;
-                        presample_one(a, &sc.agents[i], i, p, (&mut ns[k], &mut nc[k]), x);
+                        let m = Some((&mut nc[k], in_team, &mut part.next_extremes));
+                        snapshot_one(a, &sc.agents[i], i, (at.t, at.heading), &mut ns[k], m);
                     }
                     part.failure = first_failure(part.failure.take(), f);
                 }
@@ -472,7 +450,7 @@ impl Parallel {
             Some((_, ids)) => self.after_failure(agents, ids, result.failure),
             None => None,
         };
-        self.keep_presample(at, failure.is_some(), result.next_extremes);
+        self.keep_presample(pre, failure.is_some(), result.next_extremes);
         failure
     }
 
@@ -492,12 +470,9 @@ impl Parallel {
         pre: Option<(PresampleAt, &[bool])>,
         t: f64,
     ) -> Option<Failure> {
-        if let Some((_, in_team)) = pre {
-            self.presample_buffers(in_team);
+        if pre.is_some() {
+            self.presample_buffers();
         }
-        let at = pre.map(|(at, _)| at);
-        let in_team = &self.in_team[..];
-        let pre = at.map(|at| Presample { at, in_team });
         let agents_d = Disjoint::new(agents);
         let slots = Disjoint::new(&mut self.slots);
         let (next_d, next_cur_d) = (
@@ -516,16 +491,20 @@ impl Parallel {
                 let i = r.start + k;
                 let f = integrate_one(a, slot, i, sc, t);
                 if f.is_none()
-                    && let (Some(p), Some((ns, nc))) = (&pre, next.as_mut())
+                    && let (Some((at, in_team)), Some((ns, nc))) = (&pre, next.as_mut())
                 {
-                    let x = &mut part.next_extremes;
-                    presample_one(a, &sc.agents[i], i, p, (&mut ns[k], &mut nc[k]), x);
+                    let m = Some((&mut nc[k], *in_team, &mut part.next_extremes));
+                    snapshot_one(a, &sc.agents[i], i, (at.t, at.heading), &mut ns[k], m);
                 }
                 part.failure = first_failure(part.failure.take(), f);
             }
         });
         let failure = self.after_failure(agents, ids, result.failure);
-        self.keep_presample(at, failure.is_some(), result.next_extremes);
+        self.keep_presample(
+            pre.map(|(at, _)| at),
+            failure.is_some(),
+            result.next_extremes,
+        );
         failure
     }
 
@@ -565,22 +544,26 @@ impl Parallel {
     }
 }
 
-/// Agent `a`'s (index `i`, `spec`) part of the snapshot taken ahead for
-/// `p`, as the snapshot phase computes it: its sample and κ − ρ into
-/// `(s, cur)`, the latter into the extremes `x` if the metrics' team has it.
+/// Agent `a`'s (index `i`, `spec`) part of a snapshot at time t (the
+/// formation heading's sin and cos `heading`), in the snapshot phase and
+/// taken ahead alike: its sample into `s`; with `metrics`, its κ − ρ into
+/// the given slot and, if the metrics' team (`in_team`) has it, into the
+/// extremes.
 #[inline(always)]
-fn presample_one(
+fn snapshot_one(
     a: &mut AgentRt,
     spec: &AgentSpec,
     i: usize,
-    p: &Presample<'_>,
-    (s, cur): (&mut ChannelSample, &mut [f64; 4]),
-    x: &mut Extremes,
+    (t, heading): (f64, (f64, f64)),
+    s: &mut ChannelSample,
+    metrics: Option<(&mut [f64; 4], &[bool], &mut Extremes)>,
 ) {
-    *s = sample_one(a, spec, p.at.t, p.at.heading);
-    *cur = crate::metrics::kappa_minus_rho(s);
-    if p.in_team[i] {
-        x.add(cur);
+    *s = sample_one(a, spec, t, heading);
+    if let Some((cur, in_team, x)) = metrics {
+        *cur = crate::metrics::kappa_minus_rho(s);
+        if in_team[i] {
+            x.add(cur);
+        }
     }
 }
 
