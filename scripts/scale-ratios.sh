@@ -3,9 +3,11 @@
 # interleaved blocks (crates/rotorsync/examples/interleaved.rs), which
 # compare two configurations under the same conditions of a noisy host:
 # per-agent cost at N agents against 3 agents (one thread), and two threads
-# against one at N agents. The benchmark swarm of scenarios/bench/
-# swarm_10000.toml resized as scripts/scale-table.sh does, with a t_final
-# just long enough for every block.
+# against one at N agents (pair N:t2) beside the ceiling of two threads on
+# this machine: two independent one-thread copies stepped at the same time
+# (C/A), in the same rounds. The benchmark swarm of
+# scenarios/bench/swarm_10000.toml resized as scripts/scale-table.sh does,
+# with a t_final just long enough for every block.
 #
 #   scripts/scale-ratios.sh                 # all pairs, 40 rounds
 #   ROUNDS=20 PAIRS="3:1000 1000:t2" scripts/scale-ratios.sh
@@ -33,9 +35,9 @@ swarm() { # N -> the file
 for p in $pairs; do
   a=${p%%:*}; b=${p##*:}
   if [ "$b" = t2 ]; then
-    echo "== $a agents: two threads (B) against one (A)"
+    echo "== $a agents: two threads (B) and two independent one-thread copies at once (C) against one thread (A)"
     f=$(swarm "$a"); k=$(steps "$a")
-    "$bin" "$f" 1 "$k" "$f" 2 "$k" "$rounds"
+    "$bin" "$f" 1 "$k" "$f" 2 "$k" "$f" 2x1 "$k" "$rounds"
   else
     echo "== one thread: $b agents (B) against $a (A)"
     "$bin" "$(swarm "$a")" 1 "$(steps "$a")" "$(swarm "$b")" 1 "$(steps "$b")" "$rounds"

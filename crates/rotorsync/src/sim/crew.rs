@@ -14,7 +14,13 @@
 //! stealing in rayon sends an agent to whichever thread is free, so its
 //! few kilobytes of state move between the cores' caches at every phase,
 //! where [`Chunks`] gives each member its own block of chunks and lets it
-//! take from another's only when its own are done.
+//! take from another's only when its own are done. The blocks follow the
+//! balance ([`Blocks`]): a member that took chunks from another's block at
+//! one job owns more of them at the next job of the same size, so that in
+//! a steady state few chunks change member from one step to the next (with
+//! blocks fixed at an even split, a 1 000-agent team on two threads moved
+//! 7–9 of its 63 chunks between the cores at every step: about 130 agents'
+//! state, a cache line at a time).
 //!
 //! The protocol (all in this file):
 //!
@@ -45,7 +51,7 @@
 use std::any::Any;
 use std::cell::UnsafeCell;
 use std::panic::{AssertUnwindSafe, catch_unwind, resume_unwind};
-use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::{JoinHandle, Thread};
 use std::time::{Duration, Instant};
@@ -130,6 +136,78 @@ unsafe impl Send for Shared {}
 pub struct Crew {
     shared: Arc<Shared>,
     workers: Vec<(JoinHandle<()>, Thread)>,
+    blocks: Blocks,
+}
+
+/// Job sizes (chunk counts) whose blocks [`Blocks`] remembers: the phases
+/// of a step have a few distinct sizes.
+const BLOCK_MEMORY: usize = 4;
+
+/// Each member's block of chunks for the next job of a given chunk count:
+/// an even split at first; after each job, halfway from the blocks it had
+/// to the number of chunks each member claimed in it. Which member runs a
+/// chunk never changes a result (the jobs' contract): this only decides
+/// whose cache an agent's state stays in.
+struct Blocks {
+    /// `(chunks, block size per member)`, at most [`BLOCK_MEMORY`], all
+    /// allocated when the crew is built.
+    entries: Vec<(usize, Vec<u32>)>,
+    /// The entry a new chunk count replaces next.
+    replace: usize,
+}
+
+impl Blocks {
+    fn new(threads: usize) -> Self {
+        Blocks {
+            entries: (0..BLOCK_MEMORY)
+                .map(|_| (usize::MAX, vec![0; threads]))
+                .collect(),
+            replace: 0,
+        }
+    }
+
+    /// The blocks for a job of `chunks` chunks (an even split if this size
+    /// is new, or no longer remembered).
+    fn sizes(&mut self, chunks: u32) -> &[u32] {
+        let c = chunks as usize;
+        let k = match self.entries.iter().position(|e| e.0 == c) {
+            Some(k) => k,
+            None => {
+                let k = self.replace;
+                self.replace = (k + 1) % self.entries.len();
+                let e = &mut self.entries[k];
+                e.0 = c;
+                let t = e.1.len() as u64;
+                for (m, size) in e.1.iter_mut().enumerate() {
+                    let lo = (m as u64 * u64::from(chunks)) / t;
+                    let hi = ((m as u64 + 1) * u64::from(chunks)) / t;
+                    *size = (hi - lo) as u32;
+                }
+                k
+            }
+        };
+        &self.entries[k].1
+    }
+
+    /// After a job of `chunks` chunks in which member m claimed
+    /// `claimed(m)`: the blocks of the next such job.
+    fn learn(&mut self, chunks: u32, claimed: impl Fn(usize) -> u32) {
+        let Some(e) = self.entries.iter_mut().find(|e| e.0 == chunks as usize) else {
+            return;
+        };
+        // Each block's end halfway between its end and the claims' (both
+        // running sums reach `chunks`), rounded toward the claims' so that
+        // the blocks reach them.
+        let (mut old, mut new, mut end) = (0_u64, 0_u64, 0_u64);
+        for (m, size) in e.1.iter_mut().enumerate() {
+            old += u64::from(*size);
+            new += u64::from(claimed(m));
+            let next = (old + new + u64::from(new > old)) / 2;
+            *size = (next - end) as u32;
+            end = next;
+        }
+        debug_assert_eq!(end, u64::from(chunks));
+    }
 }
 
 impl std::fmt::Debug for Crew {
@@ -160,6 +238,7 @@ impl Crew {
         let mut crew = Crew {
             shared,
             workers: Vec::with_capacity(threads - 1),
+            blocks: Blocks::new(threads),
         };
         for k in 1..threads {
             let shared = Arc::clone(&crew.shared);
@@ -190,15 +269,17 @@ impl Crew {
     /// after all have finished.
     pub fn run<'a>(&mut self, chunks: usize, job: &'a (dyn Fn(&Member<'_>) + Sync + 'a)) {
         let sh = &*self.shared;
-        sh.chunks.reset(chunks);
+        let chunks = u32::try_from(chunks).expect("fewer than 2^32 chunks");
         let me = Member {
             index: 0,
             chunks: &sh.chunks,
         };
         if self.workers.is_empty() {
+            sh.chunks.reset(&[chunks]);
             job(&me);
             return;
         }
+        sh.chunks.reset(self.blocks.sizes(chunks));
         // SAFETY: no worker reads `job` now: the gate is closed (the
         // previous `run` closed it and waited for the workers that joined).
         // The lifetime is erased for the pointer's storage only; `Wait`
@@ -223,6 +304,8 @@ impl Crew {
         if let Ok(Some(p)) = panic {
             resume_unwind(p);
         }
+        // Every member that joined is done (`Wait`): its claims are counted.
+        self.blocks.learn(chunks, |m| sh.chunks.claimed(m));
     }
 }
 
@@ -331,35 +414,55 @@ fn worker(sh: &Shared, k: usize) {
     }
 }
 
-/// The chunk cursors of a job: member k owns the chunks
-/// `[k·c/T, (k+1)·c/T)` of `c` chunks, takes them from the front and, once
-/// they are gone, takes the others' from their backs. Each cursor is one
-/// word `front << 32 | back`, changed by compare-and-swap, so a chunk is
-/// handed out once.
+/// The chunk cursors of a job: member k owns a block of consecutive
+/// chunks (the k-th of the sizes given to [`Chunks::reset`]), takes them
+/// from the front and, once they are gone, takes the others' from their
+/// backs. Each cursor is one word `front << 32 | back`, changed by
+/// compare-and-swap, so a chunk is handed out once.
 struct Chunks {
     cursors: Vec<Padded<AtomicU64>>,
+    /// Chunks each member claimed in the current job (written by that
+    /// member only).
+    claimed: Vec<Padded<AtomicU32>>,
 }
 
 impl Chunks {
     fn new(threads: usize) -> Self {
         Chunks {
             cursors: (0..threads).map(|_| Padded::default()).collect(),
+            claimed: (0..threads).map(|_| Padded::default()).collect(),
         }
     }
 
-    /// Sets the cursors for `c` chunks (no member is claiming).
-    fn reset(&self, c: usize) {
-        let c = u32::try_from(c).expect("fewer than 2^32 chunks");
-        let t = self.cursors.len() as u64;
-        for (k, cur) in self.cursors.iter().enumerate() {
-            let lo = (k as u64 * u64::from(c)) / t;
-            let hi = ((k as u64 + 1) * u64::from(c)) / t;
-            cur.0.store((lo << 32) | hi, Ordering::Relaxed);
+    /// Sets the cursors for a job whose member k owns the next `sizes[k]`
+    /// chunks (no member is claiming). Members beyond `sizes` own none.
+    fn reset(&self, sizes: &[u32]) {
+        let mut start = 0_u64;
+        for (k, (cur, n)) in self.cursors.iter().zip(&self.claimed).enumerate() {
+            let end = start + u64::from(sizes.get(k).copied().unwrap_or(0));
+            cur.0.store((start << 32) | end, Ordering::Relaxed);
+            n.0.store(0, Ordering::Relaxed);
+            start = end;
         }
+    }
+
+    /// Chunks member k claimed in the job just finished.
+    fn claimed(&self, k: usize) -> u32 {
+        self.claimed[k].0.load(Ordering::Relaxed)
     }
 
     #[inline]
     fn claim(&self, k: usize) -> Option<usize> {
+        let c = self.take(k);
+        if c.is_some() {
+            let n = &self.claimed[k].0;
+            n.store(n.load(Ordering::Relaxed) + 1, Ordering::Relaxed);
+        }
+        c
+    }
+
+    #[inline]
+    fn take(&self, k: usize) -> Option<usize> {
         let own = &self.cursors[k].0;
         let mut w = own.load(Ordering::Relaxed);
         loop {
@@ -434,7 +537,6 @@ impl<'a, T> Disjoint<'a, T> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::sync::atomic::AtomicU32;
 
     #[test]
     fn every_chunk_claimed_exactly_once_per_job() {
@@ -455,6 +557,66 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn blocks_start_even_and_move_halfway_to_the_claims() {
+        let mut b = Blocks::new(2);
+        assert_eq!(b.sizes(66), [33, 33]);
+        b.learn(66, |m| [40, 26][m]);
+        assert_eq!(b.sizes(66), [37, 29]);
+        b.learn(66, |m| [40, 26][m]);
+        assert_eq!(b.sizes(66), [39, 27]);
+        // They reach the claims, and stay while the claims do.
+        for _ in 0..20 {
+            b.learn(66, |m| [40, 26][m]);
+        }
+        assert_eq!(b.sizes(66), [40, 26]);
+        b.learn(66, |m| [0, 66][m]);
+        assert_eq!(b.sizes(66), [20, 46]);
+        // Another job size has blocks of its own.
+        assert_eq!(b.sizes(7), [3, 4]);
+        assert_eq!(b.sizes(66), [20, 46]);
+
+        let mut b = Blocks::new(3);
+        assert_eq!(b.sizes(10), [3, 3, 4]);
+        b.learn(10, |m| [10, 0, 0][m]);
+        let s = b.sizes(10).to_vec();
+        assert_eq!(s, [7, 1, 2]);
+        assert_eq!(s.iter().sum::<u32>(), 10);
+        // Only BLOCK_MEMORY sizes are remembered: the oldest goes first.
+        for c in [11, 12, 13] {
+            b.sizes(c);
+        }
+        b.learn(11, |m| [11, 0, 0][m]);
+        assert_eq!(b.sizes(10), [7, 1, 2]);
+        assert_eq!(b.sizes(11), [7, 2, 2]);
+        b.sizes(14); // replaces 10, the first remembered
+        assert_eq!(b.sizes(11), [7, 2, 2]);
+        assert_eq!(b.sizes(10), [3, 3, 4]);
+    }
+
+    #[test]
+    fn a_member_that_does_more_owns_more_and_every_chunk_is_still_claimed_once() {
+        // Member 0 takes its chunks quickly and member 1 slowly: the blocks
+        // move toward member 0, and no job misses or repeats a chunk.
+        let mut crew = Crew::new(2).unwrap();
+        let chunks = 40;
+        for _ in 0..30 {
+            let hits: Vec<AtomicU32> = (0..chunks).map(|_| AtomicU32::new(0)).collect();
+            crew.run(chunks, &|m| {
+                while let Some(c) = m.claim() {
+                    hits[c].fetch_add(1, Ordering::Relaxed);
+                    if m.index() == 1 {
+                        std::thread::sleep(Duration::from_micros(200));
+                    }
+                }
+            });
+            assert!(hits.iter().all(|h| h.load(Ordering::Relaxed) == 1));
+        }
+        let s = crew.blocks.sizes(chunks as u32);
+        assert_eq!(s.iter().sum::<u32>(), chunks as u32);
+        assert!(s[0] > s[1], "blocks {s:?}");
     }
 
     /// Member 0 waits (up to a second) in its part until member 1 has

@@ -50,8 +50,10 @@
 //! The loops prefetch, a few agents ahead, what they read at random or
 //! sparsely (`crate::prefetch`): the in-neighbours' samples, the
 //! controller's state, the disturbances, the snapshot's lines to be
-//! written (with the intent to write); a chunk prefetches its first agents
-//! before it starts.
+//! written (with the intent to write); the phase that updates and
+//! integrates each agent, which touches an agent once a step, also the
+//! agent itself and what its snapshot taken ahead reads; a chunk
+//! prefetches its first agents before it starts.
 //!
 //! Nothing is allocated per step: the slots and partials are sized when the
 //! path is set up, a job is a closure on the stack.
@@ -421,11 +423,17 @@ impl Parallel {
             // SAFETY: as above.
             let mut next =
                 pre.map(|_| unsafe { (next_d.get(r.clone()), next_cur_d.get(r.clone())) });
+            let specs = &inputs.specs[r.clone()];
+            let fused = integrate.is_some();
+            for k in 0..SNAPSHOT_AHEAD {
+                prefetch_fused(k, a, specs, next.as_mut(), fused);
+            }
             for k in 0..CONTROL_AHEAD {
                 prefetch_update(k, r.start, a, &inputs);
             }
             for k in 0..a.len() {
                 let i = r.start + k;
+                prefetch_fused(k + SNAPSHOT_AHEAD, a, specs, next.as_mut(), fused);
                 prefetch_update(k + CONTROL_AHEAD, r.start, a, &inputs);
                 let (a, slot, dm, inf, fd) =
                     (&mut a[k], &mut sl[k], &mut dm[k], &mut inf[k], &mut fd[k]);
@@ -574,6 +582,30 @@ fn prefetch_update(k: usize, start: usize, a: &[AgentRt], inputs: &TeamInputs<'_
     if let Some(x) = a.get(k) {
         let i = start + k;
         prefetch_control(x, &inputs.specs[i], i, inputs.team, inputs.graph);
+    }
+}
+
+/// In a phase that updates and integrates each agent (`fused`): prefetches
+/// agent `k` of a chunk (`a`, `specs`), which the phase touches once per
+/// step (so its lines have left this core's caches since the last step),
+/// and, where the phase also takes the snapshot ahead (`next`: its samples
+/// and κ − ρ), what that snapshot reads and writes ([`prefetch_sample`]).
+#[inline(always)]
+fn prefetch_fused(
+    k: usize,
+    a: &[AgentRt],
+    specs: &[crate::scenario::AgentSpec],
+    next: Option<&mut (&mut [ChannelSample], &mut [[f64; 4]])>,
+    fused: bool,
+) {
+    match next {
+        Some((s, c)) => prefetch_sample(k, a, specs, s, Some(c)),
+        None if fused => {
+            if let Some(x) = a.get(k) {
+                crate::prefetch::prefetch(x);
+            }
+        }
+        None => {}
     }
 }
 
