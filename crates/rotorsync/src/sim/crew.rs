@@ -195,6 +195,13 @@ impl Blocks {
         let Some(e) = self.entries.iter_mut().find(|e| e.0 == chunks as usize) else {
             return;
         };
+        // A job that left chunks unclaimed (its contract is to claim them
+        // all) says nothing about the balance; and blocks that did not
+        // cover every chunk would hand out fewer.
+        let total: u64 = (0..e.1.len()).map(|m| u64::from(claimed(m))).sum();
+        if total != u64::from(chunks) {
+            return;
+        }
         // Each block's end halfway between its end and the claims' (both
         // running sums reach `chunks`), rounded toward the claims' so that
         // the blocks reach them.
@@ -573,6 +580,9 @@ mod tests {
         }
         assert_eq!(b.sizes(66), [40, 26]);
         b.learn(66, |m| [0, 66][m]);
+        assert_eq!(b.sizes(66), [20, 46]);
+        // Claims that do not cover the job leave the blocks as they were.
+        b.learn(66, |m| [1, 2][m]);
         assert_eq!(b.sizes(66), [20, 46]);
         // Another job size has blocks of its own.
         assert_eq!(b.sizes(7), [3, 4]);
