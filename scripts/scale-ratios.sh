@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The ratios of docs/performance.md ("Swarms at scale") measured with
 # interleaved blocks (crates/rotorsync/examples/interleaved.rs), which
-# compare two configurations under the same conditions of a noisy host:
+# compare configurations under the same conditions of a noisy host:
 # per-agent cost at N agents against 3 agents (one thread), and two threads
 # against one at N agents (pair N:t2) beside the ceiling of two threads on
 # this machine: two independent one-thread copies stepped at the same time

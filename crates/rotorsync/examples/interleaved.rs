@@ -136,6 +136,7 @@ fn run(args: &[String]) -> Result<(), String> {
             .ok_or_else(|| format!("{what} `{s}`: not a positive whole number"))
     };
     let rounds = num(rounds, "rounds")?;
+    // Per side: the simulation, its steps per block, its file, its rates.
     let mut runs = Vec::new();
     for side in sides.chunks(3) {
         let (file, threads, k) = (&side[0], &side[1], num(&side[2], "steps")?);
@@ -143,16 +144,16 @@ fn run(args: &[String]) -> Result<(), String> {
         block(&mut sim, k, file)?; // warm-up
         runs.push((sim, k, file.as_str(), Vec::with_capacity(rounds)));
     }
-    let mut ratios: Vec<Vec<f64>> = vec![Vec::with_capacity(rounds); runs.len() - 1];
     for _ in 0..rounds {
         for (sim, k, file, rates) in &mut runs {
             rates.push(block(sim, *k, file)?);
         }
-        let first = runs[0].3[runs[0].3.len() - 1];
-        for (q, run) in ratios.iter_mut().zip(&runs[1..]) {
-            q.push(run.3[run.3.len() - 1] / first);
-        }
     }
+    // Each later side's rate over A's, round by round.
+    let mut ratios: Vec<Vec<f64>> = runs[1..]
+        .iter()
+        .map(|r| r.3.iter().zip(&runs[0].3).map(|(y, x)| y / x).collect())
+        .collect();
     let names = ["A", "B", "C", "D", "E", "F", "G", "H"];
     let name = |i: usize| {
         names

@@ -468,6 +468,7 @@ impl Chunks {
         c
     }
 
+    /// The next chunk for member k ([`Member::claim`]), not yet counted.
     #[inline]
     fn take(&self, k: usize) -> Option<usize> {
         let own = &self.cursors[k].0;
