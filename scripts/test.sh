@@ -18,6 +18,11 @@ if [ -z "${ROTORSYNC_CHROMIUM:-}" ] && ! command -v chromium > /dev/null 2>&1; t
 fi
 
 # The Rust workspace (unit, integration and doc tests; release profile).
+# It also builds target/release/rotorsync (the CLI's integration tests run
+# it), the binary the Python tests and .ci/run's smoke test call: no
+# separate `cargo build --release` here, which would build the library and
+# the CLI a second time (a build without the dev-dependencies resolves some
+# dependencies' features differently).
 cargo test --workspace --release
 
 # The Python package (crates/rotorsync-py, outside the Cargo workspace):
@@ -25,7 +30,6 @@ cargo test --workspace --release
 # package built and installed from the repository with the one documented
 # command (pip install ./crates/rotorsync-py, maturin as its build
 # backend), then pytest. The tests compare with the CLI binary.
-cargo build --release
 venv=target/py-venv
 python=${PYTHON:-python3}
 if [ ! -x "$venv/bin/python" ]; then

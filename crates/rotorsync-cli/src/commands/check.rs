@@ -373,7 +373,7 @@ fn graph_summary(s_: &mut String, sc: &Scenario, k: usize, g: &Digraph, follower
         "  strongly connected components: {count} (largest {largest} agent(s))"
     );
     let opts = SlowestOptions::default();
-    let (slowest, block) = match sc.leader {
+    let block = match sc.leader {
         Some(l) => {
             let missing: Vec<usize> = g
                 .unreachable_from(l)
@@ -394,10 +394,7 @@ fn graph_summary(s_: &mut String, sc: &Scenario, k: usize, g: &Digraph, follower
                     some_ids(sc, &missing)
                 );
             }
-            (
-                g.reduced_laplacian_slowest_mode(l, &opts),
-                "least eigenvalue of the followers' block of L",
-            )
+            "least eigenvalue of the followers' block of L"
         }
         None => {
             let roots = g.spanning_tree_roots();
@@ -410,12 +407,10 @@ fn graph_summary(s_: &mut String, sc: &Scenario, k: usize, g: &Digraph, follower
                     some_ids(sc, &roots)
                 }
             );
-            (
-                g.laplacian_slowest_nonzero_mode(&opts),
-                "least nonzero eigenvalue of L",
-            )
+            "least nonzero eigenvalue of L"
         }
     };
+    let slowest = g.slowest_consensus_mode(sc.leader, &opts);
     let bound = g.gershgorin_bound(sc.leader).unwrap_or(f64::NAN);
     let mode = match slowest {
         Ok(m) => {

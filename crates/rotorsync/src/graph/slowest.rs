@@ -640,6 +640,21 @@ impl Digraph {
         self.slowest_over_components(&vec![true; self.len()], Some(&roots), opts)
     }
 
+    /// The slowest consensus mode λ_min of a team with `leader` (or none):
+    /// [`Digraph::reduced_laplacian_slowest_mode`] with a leader,
+    /// [`Digraph::laplacian_slowest_nonzero_mode`] without, the mode that
+    /// `check` prints and a study's `predicted.*` columns use.
+    pub fn slowest_consensus_mode(
+        &self,
+        leader: Option<usize>,
+        opts: &SlowestOptions,
+    ) -> Result<SlowestMode, SlowestModeError> {
+        match leader {
+            Some(l) => self.reduced_laplacian_slowest_mode(l, opts),
+            None => self.laplacian_slowest_nonzero_mode(opts),
+        }
+    }
+
     /// λ_min over the strongly connected blocks of `L[S, S]`, S = `keep`;
     /// `root` (leaderless) is the singular source block, whose second
     /// eigenvalue is taken (it must be symmetric when it has several agents).

@@ -103,11 +103,9 @@ pub fn predict(sc: &Scenario) -> Result<Prediction, String> {
         .first()
         .ok_or("the scenario has no communication graph")?;
     let opts = SlowestOptions::default();
-    let mode = match sc.leader {
-        Some(l) => g.reduced_laplacian_slowest_mode(l, &opts),
-        None => g.laplacian_slowest_nonzero_mode(&opts),
-    }
-    .map_err(|e| format!("the slowest mode λ_min is not computed: {e}"))?;
+    let mode = g
+        .slowest_consensus_mode(sc.leader, &opts)
+        .map_err(|e| format!("the slowest mode λ_min is not computed: {e}"))?;
     let lambda = Complex64::new(mode.lambda, 0.0);
     Ok(Prediction {
         lambda_min: mode.lambda,
