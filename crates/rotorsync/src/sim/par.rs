@@ -50,10 +50,11 @@
 //! The loops prefetch, a few agents ahead, what they read at random or
 //! sparsely (`crate::prefetch`): the in-neighbours' samples, the
 //! controller's state, the disturbances, the snapshot's lines to be
-//! written (with the intent to write); the phase that updates and
-//! integrates each agent, which touches an agent once a step, also the
-//! agent itself and what its snapshot taken ahead reads; a chunk
-//! prefetches its first agents before it starts.
+//! written (with the intent to write), the agent's demand slot and the
+//! slot its state before the step is saved in (with the intent to write);
+//! the phase that updates and integrates each agent, which touches an
+//! agent once a step, also the agent itself and what its snapshot taken
+//! ahead reads; a chunk prefetches its first agents before it starts.
 //!
 //! Nothing is allocated per step: the slots and partials are sized when the
 //! path is set up, a job is a closure on the stack.
@@ -427,6 +428,7 @@ impl Parallel {
             let fused = integrate.is_some();
             for k in 0..SNAPSHOT_AHEAD {
                 prefetch_fused(k, a, specs, next.as_mut(), fused);
+                prefetch_slots(k, sl, dm, fused);
             }
             for k in 0..CONTROL_AHEAD {
                 prefetch_update(k, r.start, a, &inputs);
@@ -434,6 +436,7 @@ impl Parallel {
             for k in 0..a.len() {
                 let i = r.start + k;
                 prefetch_fused(k + SNAPSHOT_AHEAD, a, specs, next.as_mut(), fused);
+                prefetch_slots(k + SNAPSHOT_AHEAD, sl, dm, fused);
                 prefetch_update(k + CONTROL_AHEAD, r.start, a, &inputs);
                 let (a, slot, dm, inf, fd) =
                     (&mut a[k], &mut sl[k], &mut dm[k], &mut inf[k], &mut fd[k]);
@@ -606,6 +609,29 @@ fn prefetch_fused(
             }
         }
         None => {}
+    }
+}
+
+/// Prefetches, with the intent to write, the per-agent slots that the
+/// control phase updates for agent `k` of a chunk: its demand extremes
+/// (read and written at each control instant) and, where the phase also
+/// integrates (`fused`), the slot its state before the step is saved in.
+/// Each is touched once a step in a stream of its own, far apart in time,
+/// which the hardware prefetchers do not follow: with 10 000 agents on two
+/// threads, 3.6 % of the samples of `perf` sat on the demand's loads and
+/// 0.7 % on the saved state's stores, none after (`docs/performance.md`).
+#[inline(always)]
+fn prefetch_slots(
+    k: usize,
+    sl: &mut [Slot],
+    dm: &mut [crate::metrics::DemandMetrics],
+    fused: bool,
+) {
+    if let Some(d) = dm.get_mut(k) {
+        prefetch_write(d);
+    }
+    if fused && let Some(x) = sl.get_mut(k) {
+        prefetch_write(x);
     }
 }
 
