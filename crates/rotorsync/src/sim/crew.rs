@@ -99,10 +99,11 @@ impl Member<'_> {
     }
 }
 
-/// A value on a cache line of its own (no false sharing between members).
+/// A value on a cache line of its own (no false sharing between members;
+/// 128 bytes: the adjacent-line prefetcher fetches lines in pairs).
 #[repr(align(128))]
 #[derive(Debug, Default)]
-struct Padded<T>(T);
+pub(super) struct Padded<T>(pub(super) T);
 
 struct Shared {
     /// `epoch << 32 | CLOSED | joined` (module documentation).

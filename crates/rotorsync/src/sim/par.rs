@@ -59,7 +59,7 @@
 //! Nothing is allocated per step: the slots and partials are sized when the
 //! path is set up, a job is a closure on the stack.
 
-use super::crew::{Crew, Disjoint};
+use super::crew::{Crew, Disjoint, Padded};
 use super::{
     AgentRt, CONTROL_AHEAD, Demand, Failure, SNAPSHOT_AHEAD, control_agent, integrate_agent,
     prefetch_control, prefetch_snapshot, sample_one,
@@ -164,8 +164,11 @@ pub(super) struct Parallel {
     /// Per agent: the formation term of the last split sample
     /// (`formation_d2`), summed in team order on the calling thread.
     form_d2: Vec<f64>,
-    /// One per member, each written by its member only (uncontended locks).
-    partials: Vec<Mutex<Partial>>,
+    /// One per member, each written by its member only (uncontended locks),
+    /// each on lines of its own: a member updates its extremes at every
+    /// agent, and partials side by side would pass a line between the
+    /// cores at each update.
+    partials: Vec<Padded<Mutex<Partial>>>,
     /// The snapshot taken ahead ([`PresampleAt`]), its κ − ρ and extremes, and
     /// the step it is for (`None`: none taken, or no longer valid).
     next: Vec<ChannelSample>,
@@ -203,17 +206,19 @@ type PhaseFn<'a> = dyn Fn(Task, &mut Partial) + Sync + 'a;
 /// index).
 fn phase(
     crew: &mut Crew,
-    partials: &[Mutex<Partial>],
+    partials: &[Padded<Mutex<Partial>>],
     (n, chunk, side): (usize, usize, usize),
     f: &PhaseFn<'_>,
 ) -> Partial {
-    let take =
-        |p: &Mutex<Partial>| std::mem::take(&mut *p.lock().unwrap_or_else(|e| e.into_inner()));
+    let take = |p: &Padded<Mutex<Partial>>| {
+        std::mem::take(&mut *p.0.lock().unwrap_or_else(|e| e.into_inner()))
+    };
     for p in partials {
         take(p);
     }
     crew.run(side + n.div_ceil(chunk), &|m| {
         let mut mine = partials[m.index()]
+            .0
             .lock()
             .unwrap_or_else(|e| e.into_inner());
         while let Some(c) = m.claim() {
@@ -240,7 +245,7 @@ impl Parallel {
         let threads = crew.threads();
         let chunk = (n / (threads * CHUNKS_PER_THREAD)).clamp(MIN_CHUNK, MAX_CHUNK);
         Parallel {
-            partials: (0..threads).map(|_| Mutex::default()).collect(),
+            partials: (0..threads).map(|_| Padded::default()).collect(),
             crew,
             n,
             chunk,
